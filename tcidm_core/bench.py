@@ -15,6 +15,8 @@ from tcidm_core.ik.base import IKBackend
 from tcidm_core.motion import wobble_trajectory
 from tcidm_core.registry import Registry
 
+BENCHMARKS = ("ik", "perception", "pick-place", "gripper-head")
+
 
 def run_bench(what: str, registry: Registry, args: argparse.Namespace) -> str:
     if what == "ik":
@@ -29,7 +31,17 @@ def run_bench(what: str, registry: Registry, args: argparse.Namespace) -> str:
         embodiment = registry.create(args.embodiment, overrides=list(args.set or []))
         table = run(embodiment, width, height, args.duration, min(args.scenarios, 6), plot)
         return f"{table}\nplot of one scenario: {plot}"
-    raise TcidmError(f"unknown benchmark {what!r}; valid: ik, perception")
+    if what in ("pick-place", "gripper-head"):
+        from tcidm_core.bench_pick_place import run as run_pick_place
+        from tcidm_core.cli import _size
+
+        width, height = _size(args.size)
+        overrides = [*(args.set or []), "effector.source=geometric"]
+        embodiment = registry.create(args.embodiment, overrides=overrides)
+        return run_pick_place(
+            embodiment, args.scenes, width, height, Path(args.cache), what == "pick-place"
+        )
+    raise TcidmError(f"unknown benchmark {what!r}; valid: {list(BENCHMARKS)}")
 
 
 def bench_ik_embodiment(

@@ -279,6 +279,12 @@ def _parse_size(text: str) -> tuple[int, int]:
     return int(w), int(h)
 
 
+def cmd_train(args: argparse.Namespace) -> int:
+    from tcidm_core.heads.train_cli import train_gripper_head
+
+    return train_gripper_head(args, _embodiment(args))
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from tcidm_core.bench import run_bench
 
@@ -356,11 +362,29 @@ def build_parser() -> argparse.ArgumentParser:
     clip.add_argument("--duration", type=float, help="render this many seconds")
     p.set_defaults(func=cmd_render)
 
+    p = sub.add_parser("train", help="train a learned head on rendered bundles")
+    train = p.add_subparsers(dest="what", required=True)
+    p = train.add_parser("gripper-head", help="aperture head: aligned tool crops -> MLP")
+    _add_embodiment_args(p, default=DEFAULT_EMBODIMENT)
+    p.add_argument(
+        "--bundles", nargs="+", required=True, help="bundle folders, or folders of bundles"
+    )
+    p.add_argument("--encoder", choices=["hog", "dinov3"], default="hog", help="frozen encoder")
+    p.add_argument("--checkpoint", default="", help="dinov3: local checkpoint folder")
+    p.add_argument("--out", default="tcidm_out/gripper_head.safetensors", help="weights file")
+    p.add_argument("--plot", default="tcidm_out/gripper_head_loss.png", help="loss curve PNG")
+    p.add_argument("--epochs", type=int, default=60)
+    p.add_argument("--val-fraction", type=float, default=0.2, help="share of held-out scenes")
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=cmd_train)
+
     p = sub.add_parser("bench", help="benchmarks that print a table")
     p.add_argument(
         "what",
-        choices=["ik", "perception"],
-        help="ik: mink vs placo waypoint rate + sim RTF; perception: TCP accuracy on renders",
+        choices=["ik", "perception", "pick-place", "gripper-head"],
+        help="ik: mink vs placo waypoint rate + sim RTF; perception: TCP accuracy on renders; "
+        "pick-place: success over held-out scenes per aperture head; gripper-head: aperture "
+        "accuracy and rate only",
     )
     _add_embodiment_args(p, default=DEFAULT_EMBODIMENT)
     p.add_argument("--waypoints", type=int, default=600, help="ik: trajectory length")
@@ -368,6 +392,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenarios", type=int, default=6, help="perception: how many (max 6)")
     p.add_argument("--duration", type=float, help="perception: clip length (s; default all)")
     p.add_argument("--plot", default="tcidm_out/bench_perception.png", help="perception: PNG")
+    p.add_argument("--scenes", type=int, default=10, help="pick-place, gripper-head: how many")
+    p.add_argument(
+        "--cache", default="tcidm_out/bench_scenes", help="pick-place: rendered bundles (reused)"
+    )
     p.set_defaults(func=cmd_bench)
     return parser
 

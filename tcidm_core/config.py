@@ -11,10 +11,13 @@ import copy
 import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from tcidm_core.errors import ConfigError, MissingFileError
 from tcidm_core.ik.base import IKSettings
+
+if TYPE_CHECKING:
+    from tcidm_core.heads.config import GripperHeadConfig
 
 TABLES = ("embodiment", "tools", "ik", "effector", "sim", "mount", "model", "perception")
 EFFECTOR_HEADS = ("gripper", "none", "hand")
@@ -61,6 +64,13 @@ class EmbodimentConfig:
     @property
     def effector_head(self) -> str:
         return str(self.effector.get("head", "none"))
+
+    @property
+    def gripper_head(self) -> GripperHeadConfig:
+        """The aperture head of a gripper (`[effector]` source, encoder, weights)."""
+        from tcidm_core.heads.config import GripperHeadConfig
+
+        return GripperHeadConfig.from_table(self.effector)
 
     def table(self, name: str) -> dict[str, Any]:
         """A plugin-specific table (e.g. `mount`), empty when absent."""
@@ -129,6 +139,10 @@ def config_from_dict(
         raise ConfigError(
             f"[effector].head: {head!r} is not an effector head; valid: {list(EFFECTOR_HEADS)}"
         )
+    if head == "gripper":
+        from tcidm_core.heads.config import GripperHeadConfig
+
+        GripperHeadConfig.from_table(effector)
     return EmbodimentConfig(
         name=name,
         path=path,

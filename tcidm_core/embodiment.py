@@ -82,6 +82,10 @@ class Embodiment(ABC):
         """Full opening (m) of the gripper that carries `tool`; None when it is not a gripper."""
         return None
 
+    def gripper_head_weights(self, tool: str) -> Path | None:
+        """The learned aperture head this plugin ships for `tool` (safetensors), if any."""
+        return None
+
     def measure_effectors(self, model: mujoco.MjModel, data: mujoco.MjData) -> dict[str, float]:
         """Measured effector state per tool (e.g. finger opening, m) in a simulation."""
         return {}

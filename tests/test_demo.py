@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import cv2
 import pytest
 
 from tcidm_core.demos.pick_place import run_pick_place_from_video
@@ -18,9 +19,10 @@ def test_pick_and_place_from_the_plan_video_succeeds_in_simulation(
     tmp_path: Path, seed: int, width: int, height: int
 ) -> None:
     registry = load_registry()
-    franka = registry.create("franka_2f85")
+    small_video = ["sim.video_width=240", "sim.video_height=180"]
+    franka = registry.create("franka_2f85", overrides=small_video)
     outcome, report = run_pick_place_from_video(
-        franka, registry, tmp_path, seed=seed, width=width, height=height, video=False
+        franka, registry, tmp_path, seed=seed, width=width, height=height, video=True
     )
     assert outcome.lifted_m > 0.08, outcome.report()
     assert outcome.final_error_m < 0.02, outcome.report()
@@ -28,5 +30,12 @@ def test_pick_and_place_from_the_plan_video_succeeds_in_simulation(
         report["perception"]["tools"]["gripper"]["valid_frames"]
         > 0.9 * outcome.joint_plan.n_waypoints
     )
+    assert report["perception"]["effector_heads"]["gripper"]["source"] == "learned"
     for name in ("tool_plan.json", "joint_plan.npz", "overlay.mp4", "bundle/meta.json"):
         assert (tmp_path / name).is_file(), name
+    side = cv2.VideoCapture(str(tmp_path / "side_by_side.mp4"))
+    frames = int(side.get(cv2.CAP_PROP_FRAME_COUNT))
+    size = (int(side.get(cv2.CAP_PROP_FRAME_WIDTH)), int(side.get(cv2.CAP_PROP_FRAME_HEIGHT)))
+    side.release()
+    assert frames == outcome.joint_plan.n_waypoints
+    assert size == (width + width, height)  # plan | execution scaled to the plan's height

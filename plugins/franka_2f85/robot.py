@@ -40,6 +40,8 @@ EFFORT_NM = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
 """Joint torque limits (N m), Franka datasheet (also the URDF `effort`)."""
 ARMATURE = 0.1
 GRIPPER_PREFIX = "gripper/"
+HEAD_WEIGHTS = Path(__file__).with_name("gripper_head_2f85.safetensors")
+"""The learned aperture head for the 2F-85 (`tcidm train gripper-head`, see README)."""
 
 
 class FrankaRobotiq(Embodiment):
@@ -134,6 +136,10 @@ class FrankaRobotiq(Embodiment):
         self.arm_for(tool)
         # The last arm link moves rigidly with the TCP: more texture and silhouette to track.
         return "panda_link7"
+
+    def gripper_head_weights(self, tool: str) -> Path | None:
+        self.arm_for(tool)
+        return HEAD_WEIGHTS if HEAD_WEIGHTS.is_file() else None
 
     def gripper_stroke_m(self, tool: str) -> float | None:
         return gripper.STROKE_M if self.config.tools.get(tool) == "arm" else None

@@ -17,6 +17,7 @@ import numpy as np
 if TYPE_CHECKING:
     from tcidm_core.registry import Registry
 
+from tcidm_core.camera import PinholeCamera
 from tcidm_core.effector import GripperState
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.errors import TcidmError
@@ -129,10 +130,13 @@ def run_pick_place(
     video_path: Path | None = None,
     q0: np.ndarray | None = None,
     obstacles: Sequence[Box] = (),
+    camera: PinholeCamera | None = None,
 ) -> PickPlaceOutcome:
     """Solve `plan` (default: the scripted one) on `embodiment` and execute it next to the cube.
 
-    `q0`: the robot's measured state at the first frame; `obstacles`: other boxes on the table.
+    `q0`: the robot's measured state at the first frame; `obstacles`: other boxes on the table;
+    `camera`: render the execution video from this camera (e.g. the plan video's) instead of
+    the scene's `front` camera.
     """
     task = task or PickPlaceTask()
     plan = plan or pick_place_plan(embodiment, task)
@@ -154,7 +158,13 @@ def run_pick_place(
         markers=[Marker("target", (task.target_xy[0], task.target_xy[1], 0.0005))],
         timestep_s=embodiment.config.sim.timestep_s,
     )
-    result = replay(embodiment, joint_plan, scene, video_path=video_path, track_bodies=["cube"])
+    view = "front"
+    if camera is not None:
+        camera.add_to_spec(scene, "plan_camera")
+        view = "plan_camera"
+    result = replay(
+        embodiment, joint_plan, scene, video_path=video_path, camera=view, track_bodies=["cube"]
+    )
     cube = result.body_pos["cube"]
     final = result.final_body_pos["cube"]
     target = np.array([task.target_xy[0], task.target_xy[1], CUBE_HALF_M])
@@ -177,8 +187,9 @@ def run_pick_place_from_video(
     flicker: float = 0.005,
     video: bool = True,
 ) -> tuple[PickPlaceOutcome, dict[str, Any]]:
-    """The whole chain: render a plan video -> perceive the TCP trajectory and aperture -> IK ->
-    MuJoCo execution in the same scene. Writes the bundle and all outputs into `out`."""
+    """The whole chain: render a plan video -> perceive the TCP trajectory, and the aperture with
+    the configured head -> IK -> MuJoCo execution in the same scene, filmed by the plan's camera.
+    Writes the bundle and all outputs into `out`, with `side_by_side.mp4` (plan | execution)."""
     from tcidm_core.perception.run import run_bundle
     from tcidm_core.render import RenderOptions, plan_scene, render_bundle
 
@@ -201,5 +212,12 @@ def run_pick_place_from_video(
         video_path=out / "execution.mp4" if video else None,
         q0=meta_q0,
         obstacles=variation.distractors,
+        camera=variation.camera,
     )
+    if video:
+        from tcidm_core.sim.side_by_side import side_by_side
+
+        side_by_side(
+            bundle / "video.mp4", out / "execution.mp4", out / "side_by_side.mp4", result.plan.fps
+        )
     return outcome, report

@@ -14,14 +14,15 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from tcidm_core.effector import GripperState, NoEffector
+from tcidm_core.effector import NoEffector
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.errors import JointMismatchError
+from tcidm_core.heads.aperture import estimate_aperture
 from tcidm_core.perception.backends import apply_depth_backend, frame0_mask
 from tcidm_core.perception.bundle import PlanBundle
 from tcidm_core.perception.depth import DepthSource, moving_cameras
@@ -59,6 +60,8 @@ class PerceptionResult:
     traces: dict[str, ToolTrace]
     ms_per_frame: float
     warnings: list[str]
+    effector_heads: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """Per tool: which effector head ran (source, encoder, weights) and its ms per frame."""
 
     def report(self) -> dict[str, Any]:
         tools = {}
@@ -74,6 +77,7 @@ class PerceptionResult:
             "frames": self.plan.n_frames,
             "tools": tools,
             "ms_per_frame": self.ms_per_frame,
+            "effector_heads": self.effector_heads,
             "warnings": self.warnings,
         }
 
@@ -202,40 +206,35 @@ def perceive(
             progress(1)
     ms = 1e3 * (time.perf_counter() - start) / n
     tracks = []
-    warnings = []
+    warnings: list[str] = []
+    heads: dict[str, dict[str, Any]] = {}
     for tool in trackers:
         bad = int((~valid[tool]).sum())
         if bad:
             warnings.append(f"tool {tool!r}: {bad} of {n} frames without a valid pose (held)")
         residual_m = np.nan_to_num(residual[tool], nan=0.0)
-        effector = _effector(
-            bundle, embodiment, tool, n, trackers[tool].aperture_m, depth_src.per_frame
+        effector, heads[tool], head_warnings = _effector(
+            bundle, embodiment, tool, out_T[tool], trackers[tool].aperture_m, depth_src.per_frame
         )
+        warnings += head_warnings
         tracks.append(ToolTrack(tool, out_T[tool], valid[tool], residual_m, effector))
     plan = ToolPlan(fps=bundle.fps, times=bundle.times, tools=tuple(tracks))
-    return PerceptionResult(plan, {t: tr.trace for t, tr in trackers.items()}, ms, warnings)
+    traces = {t: tr.trace for t, tr in trackers.items()}
+    return PerceptionResult(plan, traces, ms, warnings, heads)
 
 
 def _effector(
     bundle: PlanBundle,
     embodiment: Embodiment,
     tool: str,
-    n: int,
+    T_base_tcp: np.ndarray,
     aperture_m: list[float],
     measured: bool,
-) -> Any:
-    """Gripper aperture per frame from the articulated model fit (geometric head) when depth
-    exists at every frame, else held from frame 0."""
-    stroke = embodiment.gripper_stroke_m(tool)
-    if stroke is None:
-        return NoEffector()
-    values = np.asarray(aperture_m, dtype=np.float64)
-    if measured and values.shape == (n,) and np.all(np.isfinite(values)):
-        padded = np.pad(values, 2, mode="edge")
-        smooth = np.median(np.lib.stride_tricks.sliding_window_view(padded, 5), axis=1)
-        return GripperState.from_metres(smooth, stroke)
-    state = bundle.effector0.get(tool) or bundle.effector0.get("") or {"aperture": 1.0}
-    return GripperState.from_metres(np.full(n, float(state.get("aperture", 1.0)) * stroke), stroke)
+) -> tuple[Any, dict[str, Any], list[str]]:
+    """The effector state of `tool` from the head its embodiment's config chooses."""
+    if embodiment.gripper_stroke_m(tool) is None:
+        return NoEffector(), {"source": "none"}, []
+    return estimate_aperture(bundle, embodiment, tool, T_base_tcp, np.asarray(aperture_m), measured)
 
 
 def _baseline_step(

@@ -1,0 +1,166 @@
+"""`tcidm bench pick-place` / `tcidm bench gripper-head`: the aperture heads on held-out renders.
+
+Each scene (seed >= 1000: never used to train the shipped head) is rendered like the demo's plan
+video (relative depth with 0.5 % flicker), its TCP trajectory perceived once, and the aperture
+read by three heads side by side on that same trajectory: the learned head, the geometric head
+(articulated tool-model fit) and the ground truth. `pick-place` then executes each in MuJoCo and
+counts successes (cube lifted, placed within 2 cm); `gripper-head` only scores the apertures.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tcidm_core.effector import GripperState
+from tcidm_core.embodiment import Embodiment
+from tcidm_core.heads.aperture import load_gripper_head, median5
+from tcidm_core.heads.config import GripperHeadConfig
+from tcidm_core.heads.metrics import ApertureScore, score_aperture
+from tcidm_core.tool_plan import ToolPlan
+
+HEADS = ("learned", "geometric", "ground truth")
+FIRST_SEED = 1000
+
+
+@dataclass
+class Scene:
+    seed: int
+    plan: ToolPlan
+    apertures: dict[str, np.ndarray]
+    truth: np.ndarray
+    learned_fps: float
+    task: Any
+    distractors: Any
+    q0: np.ndarray
+
+
+def _texture(seed: int) -> str:
+    return "textured" if seed % 3 == 2 else "dark"
+
+
+def perceive_scene(
+    embodiment: Embodiment, cache: Path, seed: int, width: int, height: int, flicker: float
+) -> Scene:
+    """Render (or reuse) the scene's bundle, perceive it, and read the aperture with each head."""
+    from tcidm_core.perception.bundle import load_bundle
+    from tcidm_core.perception.pipeline import perceive
+    from tcidm_core.render import GroundTruth, RenderOptions, plan_scene, render_bundle
+    from tcidm_core.render.ground_truth import FILENAME
+
+    options = RenderOptions(
+        seed=seed,
+        width=width,
+        height=height,
+        relative_depth=True,
+        flicker=flicker,
+        gt_masks=False,
+        gripper_texture=_texture(seed),  # type: ignore[arg-type]
+    )
+    folder = cache / f"seed{seed}_{width}x{height}"
+    if not (folder / FILENAME).is_file():
+        render_bundle(embodiment, folder, options, progress=False)
+    variation = plan_scene(embodiment, options).variation
+    bundle = load_bundle(folder)
+    gt = GroundTruth.load(folder / FILENAME)
+    result = perceive(bundle, embodiment)
+    track = result.plan.tools[0]
+    learned = load_gripper_head(GripperHeadConfig(), embodiment, track.name)
+    start = time.perf_counter()
+    raw = learned.predict(bundle.frames, bundle.camera, track.T_base_tcp)
+    fps = bundle.n_frames / (time.perf_counter() - start)
+    assert isinstance(track.effector, GripperState)
+    geometric = track.effector.aperture  # the embodiment is configured with source = geometric
+    return Scene(
+        seed,
+        result.plan,
+        {"learned": median5(raw), "geometric": geometric, "ground truth": gt.aperture},
+        gt.aperture,
+        fps,
+        variation.task,
+        variation.distractors,
+        np.asarray(json.loads((folder / "meta.json").read_text())["q0"]),
+    )
+
+
+def with_aperture(plan: ToolPlan, aperture: np.ndarray, stroke_m: float) -> ToolPlan:
+    track = dataclasses.replace(
+        plan.tools[0], effector=GripperState.from_metres(aperture * stroke_m, stroke_m)
+    )
+    return dataclasses.replace(plan, tools=(track,))
+
+
+def run(
+    embodiment: Embodiment,
+    scenes: int,
+    width: int,
+    height: int,
+    cache: Path,
+    execute: bool = True,
+    flicker: float = 0.005,
+) -> str:
+    """`embodiment` must be configured with `[effector].source = "geometric"`."""
+    from tcidm_core.demos.pick_place import run_pick_place
+    from tcidm_core.render.expert import gripper_tool
+
+    tool = gripper_tool(embodiment)
+    stroke = float(embodiment.gripper_stroke_m(tool) or 0.0)
+    scores: dict[str, list[ApertureScore]] = {h: [] for h in HEADS}
+    outcomes: dict[str, list[tuple[bool, float]]] = {h: [] for h in HEADS}
+    rates = []
+    rows = []
+    for k in range(scenes):
+        seed = FIRST_SEED + k
+        scene = perceive_scene(embodiment, cache, seed, width, height, flicker)
+        rates.append(scene.learned_fps)
+        cells = [f"{seed:>5d} {_texture(seed):>8s}"]
+        for head in HEADS:
+            scores[head].append(score_aperture(scene.apertures[head], scene.truth, stroke))
+            if execute:
+                plan = with_aperture(scene.plan, scene.apertures[head], stroke)
+                out = run_pick_place(
+                    embodiment, scene.task, plan=plan, q0=scene.q0, obstacles=scene.distractors
+                )
+                outcomes[head].append((out.success, out.final_error_m))
+                mark = "ok  " if out.success else "FAIL"
+                cells.append(f"{mark} {out.final_error_m * 100:5.1f} cm")
+        rows.append(" | ".join(cells))
+    lines = [
+        f"pick-place benchmark: {embodiment.name}, {scenes} held-out scenes (seeds "
+        f"{FIRST_SEED}-{FIRST_SEED + scenes - 1}), {width}x{height}, relative depth with "
+        f"{flicker * 100:g} % flicker; TCP perceived once per scene, aperture from each head"
+    ]
+    if execute:
+        lines += [
+            " seed  texture | " + " | ".join(f"{h:<13s}" for h in HEADS),
+            *rows,
+            "success       | "
+            + " | ".join(f"{sum(s for s, _ in outcomes[h]):>2d}/{scenes:<10d}" for h in HEADS),
+        ]
+    lines.append("")
+    lines.append(
+        "head          | aperture MAE mm (mean, worst scene) | events within +-2 frames | "
+        "worst event error (frames) | spurious events | frames/s"
+    )
+    for head in HEADS:
+        mae = np.array([s.mae_m for s in scores[head]]) * 1e3
+        errs = np.array([e for s in scores[head] for e in s.event_errors])
+        within = int((errs <= 2).sum())
+        worst = float(errs.max()) if errs.size else 0.0
+        spurious = sum(s.spurious_events for s in scores[head])
+        rate = f"{np.median(rates):9.0f}" if head == "learned" else "        -"
+        lines.append(
+            f"{head:<13s} | {mae.mean():12.2f} {mae.max():10.2f}            | "
+            f"{within:>3d}/{errs.size:<20d} | {worst:>26.0f} | {spurious:>15d} | {rate}"
+        )
+    lines.append(
+        "events: crossings of the mid-level between the truth's open and closed apertures, "
+        "held for 3 frames; frames/s: learned head (crop + HOG + MLP), batched, this CPU"
+    )
+    return "\n".join(lines)

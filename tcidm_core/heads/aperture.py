@@ -1,0 +1,115 @@
+"""Gripper aperture per frame from the head the embodiment's `[effector]` table chooses.
+
+- `learned`: the `GripperHead` on aligned crops of the video at the perceived TCP poses.
+- `geometric`: the articulated tool-model fit of the perception branch (finger opening that best
+  explains the tool's depth pixels); it needs metric depth at every frame, else it holds frame 0.
+- `scripted`: the bundle's own `ground_truth.npz` (rendered bundles only; for tests).
+"""
+
+from __future__ import annotations
+
+import time
+from functools import lru_cache
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from tcidm_core.effector import GripperState
+from tcidm_core.errors import ConfigError, MissingFileError
+from tcidm_core.heads.config import GripperHeadConfig
+
+if TYPE_CHECKING:
+    from tcidm_core.embodiment import Embodiment
+    from tcidm_core.heads.gripper_head import GripperHead
+    from tcidm_core.perception.bundle import PlanBundle
+
+
+def median5(values: np.ndarray) -> np.ndarray:
+    """Running median over 5 frames (edges repeated): removes single-frame outliers, no lag."""
+    padded = np.pad(values, 2, mode="edge")
+    return np.median(np.lib.stride_tricks.sliding_window_view(padded, 5), axis=1)
+
+
+@lru_cache(maxsize=8)
+def _load_head(path: str, encoder: str, checkpoint: str) -> GripperHead:
+    from tcidm_core.heads.gripper_head import GripperHead
+
+    head = GripperHead.load(path, {"checkpoint": checkpoint} if checkpoint else None)
+    if head.info.encoder != encoder:
+        raise ConfigError(
+            f"[effector].encoder = {encoder!r}, but the weights {path} were trained with the "
+            f"{head.info.encoder!r} encoder; set encoder = {head.info.encoder!r} or other weights"
+        )
+    return head
+
+
+def head_weights(config: GripperHeadConfig, embodiment: Embodiment, tool: str) -> Path:
+    """The weights file: `[effector].weights`, else the one the plugin ships for `tool`."""
+    if config.weights:
+        path = Path(config.weights).expanduser()
+        if not path.is_file():
+            raise MissingFileError(f"[effector].weights: no such file {path}")
+        return path
+    shipped = embodiment.gripper_head_weights(tool)
+    if shipped is None or config.encoder != "hog":
+        raise ConfigError(
+            f"[effector].weights: {embodiment.name} ships no {config.encoder} gripper-head "
+            f"weights for tool {tool!r}; train some (`tcidm train gripper-head`) and set the path"
+        )
+    return shipped
+
+
+def load_gripper_head(config: GripperHeadConfig, embodiment: Embodiment, tool: str) -> GripperHead:
+    path = head_weights(config, embodiment, tool)
+    return _load_head(str(path.resolve()), config.encoder, config.checkpoint)
+
+
+def estimate_aperture(
+    bundle: PlanBundle,
+    embodiment: Embodiment,
+    tool: str,
+    T_base_tcp: np.ndarray,
+    fitted_aperture_m: np.ndarray,
+    depth_per_frame: bool,
+) -> tuple[GripperState, dict[str, Any], list[str]]:
+    """(state, what ran, warnings) for a gripper `tool` along its perceived `T_base_tcp`."""
+    stroke = embodiment.gripper_stroke_m(tool)
+    if stroke is None:
+        raise ConfigError(f"{embodiment.name}: tool {tool!r} is not a gripper")
+    config = embodiment.config.gripper_head
+    info: dict[str, Any] = config.describe()
+    warnings: list[str] = []
+    n = bundle.n_frames
+    start = time.perf_counter()
+    if config.source == "learned":
+        head = load_gripper_head(config, embodiment, tool)
+        aperture = median5(head.predict(bundle.frames, bundle.camera, T_base_tcp))
+        info["weights"] = str(head.path)
+        state = GripperState.from_metres(aperture * stroke, stroke)
+    elif config.source == "scripted":
+        from tcidm_core.render.ground_truth import FILENAME, GroundTruth
+
+        gt_path = bundle.path / FILENAME
+        if not gt_path.is_file():
+            raise MissingFileError(
+                f"[effector].source = 'scripted' reads the bundle's {FILENAME}, which "
+                f"{bundle.path} lacks (only rendered bundles have it; it is for tests)"
+            )
+        gt = GroundTruth.load(gt_path)
+        state = GripperState.from_metres(gt.aperture_m[:n], stroke)
+        warnings.append(f"tool {tool!r}: aperture from the bundle's ground truth (scripted)")
+    else:
+        values = np.asarray(fitted_aperture_m, dtype=np.float64)
+        if depth_per_frame and values.shape == (n,) and np.all(np.isfinite(values)):
+            state = GripperState.from_metres(median5(values), stroke)
+        else:
+            state0 = bundle.effector0.get(tool) or bundle.effector0.get("") or {"aperture": 1.0}
+            held = float(state0.get("aperture", 1.0)) * stroke
+            state = GripperState.from_metres(np.full(n, held), stroke)
+            warnings.append(
+                f"tool {tool!r}: the geometric head needs depth at every frame; aperture held "
+                "from frame 0 (use source = 'learned')"
+            )
+    info["ms_per_frame"] = 1e3 * (time.perf_counter() - start) / max(n, 1)
+    return state, info, warnings

@@ -1,0 +1,53 @@
+"""The `[effector]` table of a gripper embodiment: which head estimates the aperture.
+
+```toml
+[effector]
+head = "gripper"
+source = "learned"   # learned | geometric | scripted (the bundle's ground truth, tests only)
+encoder = "hog"      # hog (embedded) | dinov3 (needs checkpoint = "path/to/dinov3")
+weights = ""         # "" = the weights the plugin ships; else a .safetensors path
+```
+Relative paths are taken from the current directory. Other keys of the table belong to the
+plugin (e.g. the 2F-85's `command`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from tcidm_core.errors import ConfigError
+from tcidm_core.heads.encoders import ENCODERS
+
+SOURCES = ("learned", "geometric", "scripted")
+
+
+@dataclass(frozen=True)
+class GripperHeadConfig:
+    source: str = "learned"
+    encoder: str = "hog"
+    weights: str = ""
+    checkpoint: str = ""
+
+    @classmethod
+    def from_table(cls, table: dict[str, Any]) -> GripperHeadConfig:
+        """Validate the head keys of an `[effector]` table (errors name the key and the options)."""
+        values: dict[str, str] = {}
+        for key, default in (("source", "learned"), ("encoder", "hog")):
+            value = table.get(key, default)
+            valid = SOURCES if key == "source" else ENCODERS
+            if value not in valid:
+                raise ConfigError(f"[effector].{key}: {value!r} is not valid; valid: {list(valid)}")
+            values[key] = str(value)
+        for key in ("weights", "checkpoint"):
+            value = table.get(key, "")
+            if not isinstance(value, str):
+                raise ConfigError(f"[effector].{key}: expected a path string, got {value!r}")
+            values[key] = value
+        return cls(**values)
+
+    def describe(self) -> dict[str, str]:
+        out = {"source": self.source}
+        if self.source == "learned":
+            out["encoder"] = self.encoder
+        return out

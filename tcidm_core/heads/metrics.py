@@ -1,0 +1,66 @@
+"""Aperture accuracy: MAE (m) and open/close event timing (frames) against the ground truth."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Event:
+    frame: int
+    kind: str  # "close" (open -> closed) or "open"
+
+
+def events(aperture: np.ndarray, threshold: float, min_hold: int = 3) -> list[Event]:
+    """Crossings of `threshold` (normalised aperture) that then hold for `min_hold` frames."""
+    closed = np.asarray(aperture) < threshold
+    out: list[Event] = []
+    state = bool(closed[0])
+    for i in range(1, closed.shape[0]):
+        if closed[i] != state and np.all(closed[i : i + min_hold] == closed[i]):
+            state = bool(closed[i])
+            out.append(Event(i, "close" if state else "open"))
+    return out
+
+
+@dataclass(frozen=True)
+class ApertureScore:
+    mae_m: float
+    event_errors: tuple[float, ...]
+    """Per ground-truth event: |frame error| to the nearest predicted event of its kind (inf: missed)."""
+    spurious_events: int
+
+    @property
+    def max_event_error(self) -> float:
+        return max(self.event_errors, default=0.0)
+
+
+def score_aperture(
+    predicted: np.ndarray, truth: np.ndarray, stroke_m: float, threshold: float | None = None
+) -> ApertureScore:
+    """Normalised apertures (N,) -> score. Events cross `threshold` (default: mid-way between the
+    truth's open and closed levels)."""
+    predicted, truth = np.asarray(predicted, float), np.asarray(truth, float)
+    if threshold is None:
+        threshold = 0.5 * (truth.max() + truth.min())
+    true_events = events(truth, threshold)
+    pred_events = events(predicted, threshold)
+    errors = []
+    used: set[int] = set()
+    for ev in true_events:
+        cands = [
+            (abs(p.frame - ev.frame), k) for k, p in enumerate(pred_events) if p.kind == ev.kind
+        ]
+        if not cands:
+            errors.append(float("inf"))
+            continue
+        err, k = min(cands)
+        used.add(k)
+        errors.append(float(err))
+    return ApertureScore(
+        mae_m=float(np.mean(np.abs(predicted - truth)) * stroke_m),
+        event_errors=tuple(errors),
+        spurious_events=len(pred_events) - len(used),
+    )

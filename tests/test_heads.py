@@ -1,0 +1,205 @@
+"""Effector heads: the learned aperture head learns, ships, generalises, and is chosen by config."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from tcidm_core.cli import main
+from tcidm_core.config import parse_override
+from tcidm_core.embodiment import Embodiment
+from tcidm_core.errors import CheckpointError, ConfigError, MissingFileError
+from tcidm_core.heads.aperture import load_gripper_head
+from tcidm_core.heads.config import GripperHeadConfig
+from tcidm_core.heads.crop import CropGeometry
+from tcidm_core.heads.dataset import HeadSamples
+from tcidm_core.heads.encoders import HogEncoder
+from tcidm_core.heads.gripper_head import GripperHead, HeadInfo
+from tcidm_core.heads.metrics import events, score_aperture
+from tcidm_core.heads.train import TrainSettings, fit_head
+from tcidm_core.perception.bundle import load_bundle
+from tcidm_core.perception.pipeline import perceive
+from tcidm_core.registry import load_registry
+from tcidm_core.render import GroundTruth, RenderOptions, render_bundle
+
+# The grasp of seed 7 (never a training scene): open, closing onto the cube, closed.
+CLIP = {"seed": 7, "width": 320, "height": 240, "start_s": 2.8, "duration_s": 2.5}
+
+
+def toy_crops(n_scenes: int, per_scene: int, seed: int) -> HeadSamples:
+    """Two dark fingers whose gap is the aperture, on a per-scene background, brightness, offset."""
+    rng = np.random.default_rng(seed)
+    crops, labels, scene = [], [], []
+    for k in range(n_scenes):
+        bg = rng.integers(60, 220, 3)
+        dx, dy = rng.integers(-4, 5, 2)
+        gain = rng.uniform(0.7, 1.3)
+        for _ in range(per_scene):
+            a = rng.uniform(0, 1)
+            img = np.clip(bg + rng.normal(0, 12, (64, 64, 3)), 0, 255)
+            half = 5 + 20 * a
+            for side in (-1, 1):
+                x = int(32 + dx + side * half)
+                cv2.rectangle(img, (x - 3, 20 + dy), (x + 3, 52 + dy), (25, 25, 30), -1)
+            cv2.rectangle(img, (8 + dx, 8 + dy), (56 + dx, 20 + dy), (25, 25, 30), -1)
+            crops.append(np.clip(img * gain, 0, 255).astype(np.uint8))
+            labels.append(a)
+            scene.append(k)
+    names = tuple(f"toy{k}" for k in range(n_scenes))
+    return HeadSamples(np.stack(crops), np.array(labels), np.array(scene), names)
+
+
+def test_head_learns_a_separable_toy_case_and_generalises_to_held_out_scenes() -> None:
+    samples = toy_crops(10, 60, seed=0)
+    info = HeadInfo("hog", 0.085, (128, 64), CropGeometry())
+    result = fit_head(samples, HogEncoder(64), info, TrainSettings(epochs=40, val_fraction=0.2))
+    assert result.val_scenes and not set(result.val_scenes) & set(result.train_scenes)
+    assert result.val_mae < 0.06, result.val_mae  # 5 mm of a 2F-85 stroke
+    fresh = toy_crops(3, 40, seed=1)  # scenes never seen, not even for model selection
+    err = np.abs(result.head.predict_crops(fresh.crops) - fresh.aperture)
+    assert err.mean() < 0.08, err.mean()
+
+
+def test_saved_head_round_trips_and_bad_weights_give_specific_errors(tmp_path: Path) -> None:
+    samples = toy_crops(3, 20, seed=2)
+    info = HeadInfo("hog", 0.085, (16,), CropGeometry())
+    head = fit_head(samples, HogEncoder(64), info, TrainSettings(epochs=2, hidden=(16,))).head
+    path = head.save(tmp_path / "head.safetensors")
+    back = GripperHead.load(path)
+    assert back.info == info
+    np.testing.assert_allclose(back.predict_crops(samples.crops), head.predict_crops(samples.crops))
+    with pytest.raises(MissingFileError, match="not found"):
+        GripperHead.load(tmp_path / "absent.safetensors")
+    (tmp_path / "junk.safetensors").write_bytes(b"not a safetensors file")
+    with pytest.raises(CheckpointError, match="unreadable"):
+        GripperHead.load(tmp_path / "junk.safetensors")
+
+
+def test_events_and_scores_count_open_close_timing_in_frames() -> None:
+    truth = np.r_[np.ones(20), np.full(30, 0.6), np.ones(20)]
+    late = np.r_[np.ones(22), np.full(30, 0.6), np.ones(18)]
+    assert [(e.frame, e.kind) for e in events(truth, 0.8)] == [(20, "close"), (50, "open")]
+    score = score_aperture(late, truth, stroke_m=0.085)
+    assert score.event_errors == (2.0, 2.0) and score.spurious_events == 0
+    assert score.mae_m == pytest.approx(4 * 0.4 / 70 * 0.085)
+    never = score_aperture(np.ones(70), truth, stroke_m=0.085)
+    assert never.max_event_error == float("inf")
+
+
+@pytest.fixture(scope="module")
+def franka() -> Embodiment:
+    return load_registry().create("franka_2f85")
+
+
+@pytest.fixture(scope="module")
+def grasp_clip(franka: Embodiment, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    options = RenderOptions(**CLIP, relative_depth=True, flicker=0.005, gt_masks=False)
+    return render_bundle(franka, tmp_path_factory.mktemp("heads") / "bundle", options)
+
+
+def test_shipped_head_reads_open_and_closed_on_every_frame_away_from_transitions(
+    franka: Embodiment, grasp_clip: Path
+) -> None:
+    assert franka.config.gripper_head.source == "learned"
+    result = perceive(load_bundle(grasp_clip), franka)
+    head = result.effector_heads["gripper"]
+    assert head["source"] == "learned" and head["weights"].endswith(".safetensors")
+    predicted = result.plan.tool("gripper").effector.aperture
+    truth = GroundTruth.load(grasp_clip / "ground_truth.npz").aperture
+    near = np.zeros(truth.shape, bool)
+    for ev in events(truth, 0.8):
+        near[max(0, ev.frame - 4) : ev.frame + 5] = True
+    opened, closed = (truth > 0.95) & ~near, (truth < 0.65) & ~near
+    assert opened.sum() >= 10 and closed.sum() >= 10, "the clip must show both states"
+    assert np.all(predicted[opened] > 0.8), predicted[opened].min()
+    assert np.all(predicted[closed] < 0.7), predicted[closed].max()
+
+
+def _run(bundle: Path, out: Path, *extra: str) -> dict:
+    argv = ["run", str(bundle), "--embodiment", "franka_2f85", "--out", str(out), *extra]
+    assert main(argv) == 0
+    return json.loads((out / "report.json").read_text())["perception"]["effector_heads"]
+
+
+def test_config_switches_the_effector_head_as_report_json_shows(
+    grasp_clip: Path, tmp_path: Path
+) -> None:
+    assert _run(grasp_clip, tmp_path / "default")["gripper"]["source"] == "learned"
+    by_set = _run(grasp_clip, tmp_path / "set", "--set", "effector.source=geometric")
+    assert by_set["gripper"]["source"] == "geometric"
+    config = Path("embodiments/franka_2f85.toml").read_text()
+    scripted = tmp_path / "scripted.toml"
+    scripted.write_text(config.replace('source = "learned"', 'source = "scripted"'))
+    by_file = _run(grasp_clip, tmp_path / "file", "--config", str(scripted))
+    assert by_file["gripper"]["source"] == "scripted"
+    plan = json.loads((tmp_path / "file" / "tool_plan.json").read_text())
+    truth = GroundTruth.load(grasp_clip / "ground_truth.npz")
+    np.testing.assert_allclose(plan["tools"][0]["effector"]["aperture_m"], truth.aperture_m)
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        (
+            "effector.source=magic",
+            r"\[effector\]\.source: 'magic' is not valid; valid: \['learned'",
+        ),
+        ("effector.encoder=clip", r"\[effector\]\.encoder: 'clip' is not valid; valid: \['hog'"),
+        ("effector.weights=3", r"\[effector\]\.weights: expected a path string"),
+    ],
+)
+def test_bad_effector_config_names_the_key_and_lists_valid_values(
+    override: str, message: str, grasp_clip: Path, tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    argv = ["run", str(grasp_clip), "--embodiment", "franka_2f85", "--out", str(tmp_path)]
+    assert main([*argv, "--set", override]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "tcidm: error:" in err
+    keys, value = parse_override(override)
+    with pytest.raises(ConfigError, match=message):
+        GripperHeadConfig.from_table({keys[-1]: value})
+
+
+def test_learned_head_with_missing_weights_or_unshipped_encoder_says_what_to_do() -> None:
+    registry = load_registry()
+    franka = registry.create("franka_2f85", overrides=["effector.weights=nowhere.safetensors"])
+    with pytest.raises(MissingFileError, match=r"\[effector\]\.weights: no such file"):
+        load_gripper_head(franka.config.gripper_head, franka, "gripper")
+    dino = registry.create("franka_2f85", overrides=["effector.encoder=dinov3"])
+    with pytest.raises(ConfigError, match="ships no dinov3 gripper-head weights"):
+        load_gripper_head(dino.config.gripper_head, dino, "gripper")
+
+
+def test_dinov3_encoder_head_trains_saves_and_loads_from_a_local_checkpoint(
+    tmp_path: Path,
+) -> None:
+    transformers = pytest.importorskip("transformers")
+    from tcidm_core.heads.encoders import create_encoder
+
+    config = transformers.DINOv3ViTConfig(
+        patch_size=8,
+        hidden_size=32,
+        intermediate_size=64,
+        num_hidden_layers=2,
+        num_attention_heads=2,
+        image_size=32,
+        num_register_tokens=2,
+    )
+    transformers.DINOv3ViTModel(config).save_pretrained(tmp_path / "dinov3")
+    options = {"checkpoint": str(tmp_path / "dinov3")}
+    encoder = create_encoder("dinov3", 64, options)
+    assert encoder.dim == 64  # CLS + mean of the patch tokens
+    samples = toy_crops(3, 16, seed=3)
+    info = HeadInfo("dinov3", 0.085, (16,), CropGeometry())
+    head = fit_head(samples, encoder, info, TrainSettings(epochs=2, hidden=(16,))).head
+    back = GripperHead.load(head.save(tmp_path / "dino_head.safetensors"), options)
+    assert back.info.encoder == "dinov3"
+    np.testing.assert_allclose(
+        back.predict_crops(samples.crops), head.predict_crops(samples.crops), atol=1e-6
+    )
+    with pytest.raises(ConfigError, match="needs a local DINOv3 checkpoint"):
+        GripperHead.load(tmp_path / "dino_head.safetensors")
