@@ -72,16 +72,25 @@ def tool_crops(
         raise ShapeError(f"T_base_tcp: expected ({frames.shape[0]}, 4, 4), got {poses.shape}")
     s = geometry.size_px
     out = np.zeros((frames.shape[0], s, s, 3), dtype=np.uint8)
+    h, w = frames.shape[1:3]
+    corners = np.array([[0, 0, 1], [s - 1, 0, 1], [0, s - 1, 1], [s - 1, s - 1, 1]], float).T
     for i in range(frames.shape[0]):
         M = crop_affine(camera, poses[i], stroke_m, geometry)
         if not M.any():
             continue
-        # Anti-alias before shrinking: sigma ~ half the source pixels per crop pixel.
+        # Work on the source region only; anti-alias it before shrinking (sigma ~ half the
+        # source pixels per crop pixel).
+        quad = M @ corners
+        x0, y0 = np.maximum(np.floor(quad.min(axis=1)) - 4, 0).astype(int)
+        x1, y1 = np.minimum(np.ceil(quad.max(axis=1)) + 5, [w, h]).astype(int)
+        if x1 <= x0 or y1 <= y0:
+            continue
+        roi = frames[i, y0:y1, x0:x1]
         shrink = float(np.sqrt(abs(np.linalg.det(M[:, :2]))))
-        src = frames[i]
         if shrink > 1.5:
-            src = cv2.GaussianBlur(src, (0, 0), 0.5 * shrink)
+            roi = cv2.GaussianBlur(roi, (0, 0), 0.5 * shrink)
+        M_roi = M - np.array([[0, 0, x0], [0, 0, y0]], float)
         out[i] = cv2.warpAffine(
-            src, M, (s, s), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderValue=(0, 0, 0)
+            roi, M_roi, (s, s), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderValue=(0, 0, 0)
         )
     return out

@@ -53,18 +53,20 @@ class HogEncoder:
         gx[:, :, 1:-1] = gray[:, :, 2:] - gray[:, :, :-2]
         gy[:, 1:-1, :] = gray[:, 2:, :] - gray[:, :-2, :]
         mag, ang = cv2.cartToPolar(gx.reshape(n * s, s), gy.reshape(n * s, s))
-        pos = (ang.reshape(n, s, s) % np.pi) / np.pi * self.bins - 0.5
+        # Linear vote into the two nearest orientation bins (centres at (b + 0.5) * pi / bins).
+        pos = (ang.reshape(-1) % np.pi) * (self.bins / np.pi) - 0.5
         lo = np.floor(pos)
-        frac = pos - lo
+        frac = (pos - lo).astype(np.float32)
         lo = lo.astype(np.int64) % self.bins
-        hi = (lo + 1) % self.bins
-        mag = mag.reshape(n, s, s)
-        votes = np.zeros((n, s, s, self.bins), np.float32)
-        np.put_along_axis(votes, lo[..., None], (mag * (1 - frac))[..., None], axis=3)
-        hi_votes = np.take_along_axis(votes, hi[..., None], axis=3) + (mag * frac)[..., None]
-        np.put_along_axis(votes, hi[..., None], hi_votes, axis=3)
         c, k = s // self.cell_px, self.cell_px
-        cells = votes.reshape(n, c, k, c, k, self.bins).sum(axis=(2, 4))
+        rows, cols = np.divmod(np.arange(s * s), s)
+        cell = np.tile((rows // k) * c + cols // k, n) + np.repeat(np.arange(n) * c * c, s * s)
+        base = cell * self.bins
+        m = mag.reshape(-1)
+        size = n * c * c * self.bins
+        hist = np.bincount(base + lo, m * (1 - frac), size)
+        hist += np.bincount(base + (lo + 1) % self.bins, m * frac, size)
+        cells = hist.reshape(n, c, c, self.bins).astype(np.float32)
         blocks = np.concatenate(
             [cells[:, :-1, :-1], cells[:, 1:, :-1], cells[:, :-1, 1:], cells[:, 1:, 1:]], axis=3
         ).reshape(n, (c - 1) ** 2, 4 * self.bins)
