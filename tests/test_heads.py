@@ -203,3 +203,21 @@ def test_dinov3_encoder_head_trains_saves_and_loads_from_a_local_checkpoint(
     )
     with pytest.raises(ConfigError, match="needs a local DINOv3 checkpoint"):
         GripperHead.load(tmp_path / "dino_head.safetensors")
+
+
+def test_train_cli_writes_loadable_weights_and_a_loss_curve(
+    grasp_clip: Path, tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    import shutil
+
+    data = tmp_path / "data"
+    shutil.copytree(grasp_clip, data / "a")
+    argv = ["train", "gripper-head", "--bundles", str(data), "--epochs", "3"]
+    argv += ["--out", str(tmp_path / "h.safetensors"), "--plot", str(tmp_path / "loss.png")]
+    assert main(argv) == 2
+    assert "need >= 2" in capsys.readouterr().err
+    shutil.copytree(grasp_clip, data / "b")
+    assert main(argv) == 0
+    head = GripperHead.load(tmp_path / "h.safetensors")
+    assert head.info.encoder == "hog" and json.loads(head.info.trained_on) == ["a", "b"]
+    assert cv2.imread(str(tmp_path / "loss.png")) is not None
