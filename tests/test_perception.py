@@ -5,6 +5,7 @@ Bundles are rendered by `tcidm_core.render` (offscreen GL: `MUJOCO_GL=egl`, set 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 from pathlib import Path
@@ -25,7 +26,7 @@ from tcidm_core.errors import (
     VideoError,
 )
 from tcidm_core.perception.bundle import load_bundle
-from tcidm_core.perception.pipeline import PerceptionSettings, perceive
+from tcidm_core.perception.pipeline import PerceptionSettings, perceive, perception_settings
 from tcidm_core.registry import load_registry
 from tcidm_core.render import GroundTruth, RenderOptions, render_bundle
 
@@ -316,3 +317,84 @@ def test_unknown_backend_in_the_config_lists_the_valid_ones(
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert "perception.depth = 'zoedepth'" in err and "depth_anything" in err and "vggt" in err
+
+
+# A CoTracker3 stand-in with the real call signature whose tracks come from OpenCV
+# Lucas-Kanade, frame to frame from each query's frame: a real tracker behind the adapter.
+LK_COTRACKER = """
+import cv2
+import numpy as np
+import torch
+
+CALLS = []
+
+
+class CoTrackerPredictor(torch.nn.Module):
+    def __init__(self, checkpoint=None, offline=True, v2=False, window_len=60):
+        super().__init__()
+        torch.load(checkpoint)
+
+    def forward(self, video, queries=None, backward_tracking=False, **kwargs):
+        frames = video[0].permute(0, 2, 3, 1).numpy().astype(np.uint8)
+        gray = [cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in frames]
+        q = queries[0].numpy()
+        CALLS.append((len(frames), sorted(set(q[:, 0].astype(int).tolist()))))
+        n_t, n = len(frames), q.shape[0]
+        xy = np.repeat(q[None, :, 1:], n_t, axis=0).astype(np.float32)
+        vis = np.zeros((n_t, n), bool)
+        for k in range(n):
+            start = int(q[k, 0])
+            vis[start, k] = True
+            for t in range(start + 1, n_t):
+                p, st, _ = cv2.calcOpticalFlowPyrLK(
+                    gray[t - 1], gray[t], xy[t - 1, k].reshape(1, 1, 2), None,
+                    winSize=(21, 21), maxLevel=3)
+                xy[t, k] = p.reshape(2)
+                vis[t, k] = bool(st[0, 0]) and vis[t - 1, k]
+        return torch.from_numpy(xy)[None], torch.from_numpy(vis)[None]
+"""
+
+
+def test_pipeline_tracks_with_a_pretrained_tracker_backend_chosen_by_config(
+    bundle_dir: Path, truth: GroundTruth, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import sys
+
+    import torch
+
+    site = tmp_path / "site"
+    (site / "cotracker").mkdir(parents=True)
+    (site / "cotracker" / "__init__.py").touch()
+    (site / "cotracker" / "predictor.py").write_text(LK_COTRACKER)
+    monkeypatch.syspath_prepend(str(site))
+    monkeypatch.delitem(sys.modules, "cotracker", raising=False)
+    monkeypatch.delitem(sys.modules, "cotracker.predictor", raising=False)
+    torch.save({}, tmp_path / "scaled_offline.pth")
+    franka = load_registry().create(
+        "franka_2f85",
+        overrides=[
+            "perception.tracker=cotracker3",
+            f"perception.cotracker3.checkpoint='{tmp_path / 'scaled_offline.pth'}'",
+            "effector.source=geometric",
+        ],
+    )
+    settings = perception_settings(franka.config.table("perception"))
+    result = perceive(load_bundle(bundle_dir), franka, settings)
+    calls = sys.modules["cotracker.predictor"].CALLS
+    assert len(calls) == truth.n_frames - 1  # one online step per frame after the first
+    assert all(n <= settings.tracker_window and frames == [n - 2] for n, frames in calls)
+    dp, dr = pose_errors(result.plan.tools[0].T_base_tcp, truth.T_base_tcp)
+    assert dp.mean() < 1.0 and dr.mean() < 3.0, (dp.mean(), dr.mean())
+    # The tracks survive the step as well as the embedded Lucas-Kanade's do (0 if they were lost).
+    lk = perceive(load_bundle(bundle_dir), franka, dataclasses.replace(settings, tracker="lk"))
+    n_backend = np.mean(result.traces["gripper"].n_tracks)
+    assert n_backend >= 0.8 * np.mean(lk.traces["gripper"].n_tracks) > 0, n_backend
+    sys.modules.pop("cotracker.predictor")
+    sys.modules.pop("cotracker")
+
+
+def test_unknown_tracker_backend_names_the_valid_ones(bundle_dir: Path, franka: Embodiment) -> None:
+    from tcidm_core.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"perception\.tracker = 'tapir'.*'cotracker3'"):
+        perceive(load_bundle(bundle_dir), franka, PerceptionSettings(tracker="tapir"))

@@ -2,7 +2,8 @@
 
 `depth = "bundle"` (default) uses the bundle's own `depth/*.npy`; `"depth_anything"` predicts an
 affine-invariant disparity per frame; `"vggt"` predicts depth and camera poses per frame.
-`mask = "projected"` (default) projects the tool's own model at its frame-0 pose; `"sam3"`
+`tracker = "lk"` (default) is OpenCV Lucas-Kanade; `"cotracker3"` or `"spatialtrackerv2"` step a
+pretrained tracker over a sliding window. `mask = "projected"` (default) projects the tool's own model at its frame-0 pose; `"sam3"`
 segments frame 0 with a box prompt around that projection. Options come from the table
 `[perception.<name>]` (e.g. `checkpoint = "/models/sam3"`).
 """
@@ -18,9 +19,10 @@ import numpy as np
 
 from tcidm_core.errors import ConfigError
 from tcidm_core.perception.bundle import PlanBundle
+from tcidm_core.perception.point_tracks import BackendPointTracks
 from tcidm_core.registry import ComponentEntry
 
-EMBEDDED = {"mask": "projected", "depth": "bundle"}
+EMBEDDED = {"mask": "projected", "depth": "bundle", "tracker": "lk"}
 
 
 def _create(
@@ -55,6 +57,21 @@ def apply_depth_backend(
     raise ConfigError(
         f"perception.depth = {name!r}: the backend gives neither relative_depth(frame) nor "
         "reconstruct(frames)"
+    )
+
+
+def point_tracker(
+    bundle: PlanBundle,
+    name: str,
+    window: int,
+    options: Mapping[str, Any],
+    backends: Mapping[str, ComponentEntry] | None = None,
+) -> BackendPointTracks | None:
+    """None for the embedded Lucas-Kanade tracker, else the pretrained backend, stepped online."""
+    if name == EMBEDDED["tracker"]:
+        return None
+    return BackendPointTracks(
+        _create("tracker", name, options, backends), name, bundle.frames, window
     )
 
 

@@ -23,7 +23,7 @@ from tcidm_core.effector import NoEffector
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.errors import JointMismatchError
 from tcidm_core.heads.aperture import estimate_aperture
-from tcidm_core.perception.backends import apply_depth_backend, frame0_mask
+from tcidm_core.perception.backends import apply_depth_backend, frame0_mask, point_tracker
 from tcidm_core.perception.bundle import PlanBundle
 from tcidm_core.perception.depth import DepthSource, moving_cameras
 from tcidm_core.perception.imaging import sample_at, to_gray
@@ -133,6 +133,13 @@ def perceive(
     cameras = None
     if bundle.camera_poses is not None:
         cameras = moving_cameras(camera, bundle.camera_poses, depth_src.frame0_scale())
+    external = point_tracker(
+        bundle,
+        settings.tracker,
+        settings.tracker_window,
+        settings.backend_options.get(settings.tracker, {}),
+        backends,
+    )
     trackers = {}
     for tool, T0 in poses0.items():
         stroke = embodiment.gripper_stroke_m(tool)
@@ -181,7 +188,10 @@ def perceive(
                 tr.trace.n_inliers.append(tr.uv.shape[0])
                 tr.trace.tracks_uv.append(tr.uv.copy())
                 continue
-            tr.track(prev, gray)
+            if external is None:
+                tr.track(prev, gray)
+            else:
+                tr.apply_tracks(*external.step(t, tr.uv))
             tr.trace.n_tracks.append(tr.uv.shape[0])
             if settings.solver == "robust":
                 T, res, n_inl, ok = tr.solve(depth)

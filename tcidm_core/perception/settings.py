@@ -47,6 +47,11 @@ class PerceptionSettings:
     seed: int = 0
     mask: str = "projected"
     """Frame-0 tool mask backend: projected (the tool's own model) or e.g. sam3."""
+    tracker: str = "lk"
+    """Point tracks: lk (OpenCV pyramidal Lucas-Kanade, forward-backward checked), or a
+    pretrained backend such as cotracker3 or spatialtrackerv2 (`[perception.<name>]` options)."""
+    tracker_window: int = 8
+    """Frames of context a pretrained tracker sees for each frame-to-frame step."""
     depth: str = "bundle"
     """Per-frame depth backend: bundle (depth/*.npy), or e.g. depth_anything, vggt."""
     backend_options: dict[str, dict[str, Any]] = field(default_factory=dict)

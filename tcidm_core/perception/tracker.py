@@ -202,10 +202,13 @@ class ToolTracker:
         )
         fb = np.linalg.norm((p0b - p0).reshape(-1, 2), axis=1)
         ok = (st1.ravel() == 1) & (st2.ravel() == 1) & (fb < self.settings.fb_threshold_px)
-        h, w = curr.shape
-        p1 = p1.reshape(-1, 2)
-        ok &= (p1[:, 0] >= 0) & (p1[:, 0] < w - 1) & (p1[:, 1] >= 0) & (p1[:, 1] < h - 1)
-        self.uv = p1[ok]
+        self.apply_tracks(p1.reshape(-1, 2), ok)
+
+    def apply_tracks(self, uv: np.ndarray, ok: np.ndarray) -> None:
+        """Move the tracks to `uv` (M, 2) px in the new frame; drop those not `ok` or off-image."""
+        w, h = self.camera.width, self.camera.height
+        ok = ok & (uv[:, 0] >= 0) & (uv[:, 0] < w - 1) & (uv[:, 1] >= 0) & (uv[:, 1] < h - 1)
+        self.uv = uv[ok].astype(np.float32)
         self.anchor = self.anchor[ok]
 
     def solve(self, depth: np.ndarray | None) -> tuple[np.ndarray, float, int, bool]:
