@@ -2,7 +2,7 @@
 
 One QP per iteration holds a `FrameTask` for every tool site (a dual-arm robot solves both TCPs
 together), a `PostureTask` towards the home posture, the joint position limits and the joint velocity
-limits. Waypoint k gets `IKSettings.iterations` QP iterations, each integrated over
+limits, and optionally a `CollisionAvoidanceLimit` between given geom groups. Waypoint k gets `IKSettings.iterations` QP iterations, each integrated over
 `dt_s[k] / iterations`, so the summed step stays within `v_max * dt_s[k]`.
 """
 
@@ -54,6 +54,9 @@ class MinkIK:
         settings: IKSettings,
         limits: ArmLimits,
         q_home: np.ndarray,
+        collision_pairs: Sequence[tuple[Sequence[str], Sequence[str]]] = (),
+        collision_min_distance_m: float = 0.01,
+        collision_detection_distance_m: float = 0.05,
     ) -> None:
         self.joint_names: tuple[str, ...] = tuple(joint_names)
         self.frames: tuple[str, ...] = tuple(frames)
@@ -113,6 +116,16 @@ class MinkIK:
         )
         self._tracking_limits: list[mink.Limit] = [self._position_limit, self._velocity_limit]
         self._free_limits: list[mink.Limit] = [self._position_limit]
+        if collision_pairs:
+            # Geom groups kept at least `collision_min_distance_m` apart (e.g. two arms' tools).
+            collision = mink.CollisionAvoidanceLimit(
+                self.model,
+                [(list(a), list(b)) for a, b in collision_pairs],
+                minimum_distance_from_collisions=collision_min_distance_m,
+                collision_detection_distance=collision_detection_distance_m,
+            )
+            self._tracking_limits.append(collision)
+            self._free_limits.append(collision)
         self._fk_data = mujoco.MjData(self.model)
 
     # -- joint vector <-> qpos -------------------------------------------------------------

@@ -25,6 +25,8 @@ from tcidm_core.sim.video import VideoWriter
 
 Observer = Callable[[mujoco.MjModel, mujoco.MjData, int], None]
 """Called as `observer(model, data, k)` at waypoint k, after the replay's own records."""
+StepObserver = Callable[[mujoco.MjModel, mujoco.MjData, float], None]
+"""Called as `observer(model, data, t_s)` after every physics step; `t_s` on the plan's clock."""
 
 
 @dataclass
@@ -75,6 +77,7 @@ def replay(
     track_bodies: Sequence[str] = (),
     hold_s: float | None = None,
     observers: Sequence[Observer] = (),
+    step_observers: Sequence[StepObserver] = (),
 ) -> ReplayResult:
     """Run `plan` on `embodiment` inside `spec` (default: the bare robot) and record the result.
 
@@ -83,6 +86,7 @@ def replay(
     `observers` see the simulation at every waypoint (e.g. to render it). After `mj_step` the
     derived quantities (`xpos`, `site_xpos`) lag `qpos` by one step; an observer may call
     `mj_kinematics` to refresh them: the next step recomputes everything, so physics is unchanged.
+    `step_observers` see every physics step of the plan and the hold (e.g. to time note onsets).
     """
     plan.require_joints(embodiment.joint_names)
     sim = embodiment.config.sim
@@ -141,6 +145,8 @@ def replay(
         start = time.perf_counter()
         mujoco.mj_step(model, data)
         wall += time.perf_counter() - start
+        for step_observer in step_observers:
+            step_observer(model, data, data.time - t0)
     if writer is not None:
         writer.close()
 

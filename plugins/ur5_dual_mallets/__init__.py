@@ -1,0 +1,31 @@
+"""Two UR5 arms with a mallet each, for the xylophone (entry point `ur5_dual_mallets`)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from tcidm_core.config import EmbodimentConfig
+from tcidm_core.embodiment import Embodiment
+from tcidm_core.hookspecs import hookimpl
+from tcidm_core.registry import EmbodimentEntry
+
+CONFIG_PATH = Path(__file__).resolve().parents[2] / "embodiments" / "ur5_dual_mallets.toml"
+
+
+def _build(config: EmbodimentConfig) -> Embodiment:
+    from tcidm_plugins.ur5_dual_mallets.robot import DualUR5Mallets
+
+    return DualUR5Mallets(config)
+
+
+@hookimpl
+def tcidm_register_embodiments(register: Callable[[EmbodimentEntry], None]) -> None:
+    register(
+        EmbodimentEntry(
+            name="ur5_dual_mallets",
+            factory=_build,
+            config_path=CONFIG_PATH,
+            description="Two UR5 arms, each with a xylophone mallet (bimanual mink or placo IK)",
+        )
+    )

@@ -1,0 +1,59 @@
+"""An authored xylophone mallet for a robot flange: adapter disc, handle, spherical head.
+
+Sizes (m) are those of a common concert xylophone mallet (rattan or birch handle of about 10 mm,
+rubber or phenolic head of 25-32 mm), the handle shortened for a robot: adapter 63 mm across
+(the ISO 9409-1-50-4-M6 flange of the UR5), handle 0.20 m, head 30 mm. All along the flange z axis.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+ADAPTER_RADIUS_M = 0.0315
+ADAPTER_LENGTH_M = 0.012
+HANDLE_RADIUS_M = 0.006
+HANDLE_LENGTH_M = 0.20
+HEAD_RADIUS_M = 0.015
+TOOL_LENGTH_M = ADAPTER_LENGTH_M + HANDLE_LENGTH_M + HEAD_RADIUS_M
+"""Flange to the head centre (the TCP) along the flange z axis."""
+
+
+def T_flange_tcp() -> np.ndarray:
+    """The TCP in the flange (`tool0`) frame: the head centre, flange axes (4x4, m)."""
+    T = np.eye(4)
+    T[2, 3] = TOOL_LENGTH_M
+    return T
+
+
+def add_mallet(flange: mujoco.MjsBody, prefix: str) -> mujoco.MjsBody:
+    """Add body `<prefix>mallet` with the mallet's geoms (`<prefix>mallet_*`) to the flange."""
+    body = flange.add_body(name=f"{prefix}mallet")
+    body.add_geom(
+        name=f"{prefix}mallet_adapter",
+        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        size=[ADAPTER_RADIUS_M, 0.5 * ADAPTER_LENGTH_M, 0],
+        pos=[0, 0, 0.5 * ADAPTER_LENGTH_M],
+        rgba=[0.25, 0.25, 0.28, 1],
+        mass=0.15,
+    )
+    z0 = ADAPTER_LENGTH_M
+    z1 = TOOL_LENGTH_M - HEAD_RADIUS_M
+    body.add_geom(
+        name=f"{prefix}mallet_handle",
+        type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+        fromto=[0, 0, z0 + HANDLE_RADIUS_M, 0, 0, z1 - HANDLE_RADIUS_M],
+        size=[HANDLE_RADIUS_M, 0, 0],
+        rgba=[0.78, 0.62, 0.4, 1],
+        mass=0.03,
+    )
+    body.add_geom(
+        name=f"{prefix}mallet_head",
+        type=mujoco.mjtGeom.mjGEOM_SPHERE,
+        size=[HEAD_RADIUS_M, 0, 0],
+        pos=[0, 0, TOOL_LENGTH_M],
+        rgba=[0.15, 0.2, 0.55, 1],
+        mass=0.03,
+        friction=[0.6, 0.005, 0.0001],
+    )
+    return body
