@@ -116,3 +116,51 @@ def test_bimanual_ik_tracks_two_independent_trajectories_within_limits(backend: 
     assert np.all(jp.q >= lim.lower) and np.all(jp.q <= lim.upper)
     speed = np.abs(np.diff(jp.q, axis=0)) / np.diff(times)[:, None]
     assert np.all(speed <= lim.velocity)
+
+
+def _crossing_plan(robot: Embodiment) -> ToolPlan:
+    """Both mallets swap places at the same height in 2 s, then hold (min-jerk)."""
+    from tcidm_core.motion import Keyframe, sample_keyframes
+
+    T0 = robot.fk(robot.home_q)
+    poses = {}
+    for tool, other in (("left_mallet", "right_mallet"), ("right_mallet", "left_mallet")):
+        goal = T0[tool].copy()
+        goal[:3, 3] = T0[other][:3, 3]
+        times, poses[tool], _ = sample_keyframes(
+            [Keyframe(0.0, T0[tool]), Keyframe(2.0, goal), Keyframe(2.5, goal)], 30.0
+        )
+    return _plan(times, poses)
+
+
+def _min_tool_distance_m(robot: Embodiment, q: np.ndarray) -> float:
+    """Closest approach of the two mallets (all their geoms) and of each mallet to the other arm."""
+    model = robot.ik_model
+    data = mujoco.MjData(model)
+    qadr = [model.joint(j).qposadr[0] for j in robot.joint_names]
+    pairs = robot.collision_pairs()[:2]  # type: ignore[attr-defined]
+    ids = [(g1, g2) for g1, g2 in pairs]
+    assert all(g1 and g2 for g1, g2 in ids)
+    best = np.inf
+    for qk in q:
+        data.qpos[qadr] = qk
+        mujoco.mj_kinematics(model, data)
+        for g1, g2 in ids:
+            for a in g1:
+                for b in g2:
+                    best = min(best, mujoco.mj_geomDistance(model, data, a, b, 0.5, None))
+    return float(best)
+
+
+def test_collision_avoidance_keeps_the_mallets_apart_when_their_targets_cross() -> None:
+    registry = load_registry()
+    guarded = registry.create("ur5_dual_mallets")
+    plan = _crossing_plan(guarded)
+    jp = guarded.solve(plan, q0=guarded.home_q)
+    assert _min_tool_distance_m(guarded, jp.q) > 0.005
+    assert not jp.reachable[30:45].all()  # they cannot both pass: reported, not forced
+    lim = guarded.limits
+    assert np.all(np.abs(np.diff(jp.q, axis=0)) / np.diff(jp.times)[:, None] <= lim.velocity)
+    # Without the limit the same plan drives the mallets through each other.
+    free = registry.create("ur5_dual_mallets", overrides=["model.collision_avoidance=false"])
+    assert _min_tool_distance_m(free, free.solve(plan, q0=free.home_q).q) < 0.0

@@ -209,23 +209,24 @@ class DualUR5Mallets(Embodiment):
         # The last arm link moves rigidly with the TCP: more silhouette to track than the mallet.
         return f"{arm.name}/wrist_3_link"
 
-    def collision_pairs(self) -> list[tuple[list[str], list[str]]]:
-        """Geom groups mink keeps apart: mallet-mallet, mallet-other arm, forearm-forearm, and
-        the mallet handles and wrists against the xylophone frame."""
+    def collision_pairs(self) -> list[tuple[list[int], list[int]]]:
+        """Geom groups (ids in `ik_model`) mink keeps apart: mallet-mallet, mallet-other arm,
+        wrist-wrist, and the arms and mallet handles against the xylophone frame."""
         model = self.ik_model
-        names = [model.geom(i).name for i in range(model.ngeom)]
 
-        def geoms(arm: str, bodies: tuple[str, ...]) -> list[str]:
+        def geoms(arm: str, bodies: tuple[str, ...]) -> list[int]:
             ids = {model.body(f"{arm}/{b}").id for b in bodies}
             return [
-                names[i]
+                i
                 for i in range(model.ngeom)
-                if int(model.geom_bodyid[i]) in ids and names[i] and model.geom_contype[i]
+                if int(model.geom_bodyid[i]) in ids
+                and (model.geom_contype[i] or model.geom_conaffinity[i])
             ]
 
         wrist = ("forearm_link", "wrist_1_link", "wrist_2_link", "wrist_3_link")
-        tool = ("tool0",)
-        frame = list(self.xylophone.frame_geoms())
+        tool = ("tool0", "mallet")
+        frame = [model.geom(name).id for name in self.xylophone.frame_geoms()]
+        heads = {model.geom(f"{arm}/mallet_head").id for arm in ARMS}
         left_tool, right_tool = geoms("left", tool), geoms("right", tool)
         left_arm, right_arm = geoms("left", wrist), geoms("right", wrist)
         return [
@@ -233,7 +234,7 @@ class DualUR5Mallets(Embodiment):
             (right_tool, left_arm),
             (left_arm, right_arm),
             (left_arm + right_arm, frame),
-            ([g for g in left_tool + right_tool if "head" not in g], frame),
+            ([g for g in left_tool + right_tool if g not in heads], frame),
         ]
 
     @cached_property

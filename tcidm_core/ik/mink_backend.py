@@ -54,7 +54,7 @@ class MinkIK:
         settings: IKSettings,
         limits: ArmLimits,
         q_home: np.ndarray,
-        collision_pairs: Sequence[tuple[Sequence[str], Sequence[str]]] = (),
+        collision_pairs: Sequence[tuple[Sequence[int | str], Sequence[int | str]]] = (),
         collision_min_distance_m: float = 0.01,
         collision_detection_distance_m: float = 0.05,
     ) -> None:
