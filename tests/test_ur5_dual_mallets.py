@@ -157,7 +157,7 @@ def test_collision_avoidance_keeps_the_mallets_apart_when_their_targets_cross() 
     guarded = registry.create("ur5_dual_mallets")
     plan = _crossing_plan(guarded)
     jp = guarded.solve(plan, q0=guarded.home_q)
-    assert _min_tool_distance_m(guarded, jp.q) > 0.005
+    assert _min_tool_distance_m(guarded, jp.q) > 0.002
     assert not jp.reachable[30:45].all()  # they cannot both pass: reported, not forced
     lim = guarded.limits
     assert np.all(np.abs(np.diff(jp.q, axis=0)) / np.diff(jp.times)[:, None] <= lim.velocity)

@@ -36,6 +36,17 @@ def add_mallet(flange: mujoco.MjsBody, prefix: str) -> mujoco.MjsBody:
         pos=[0, 0, 0.5 * ADAPTER_LENGTH_M],
         rgba=[0.25, 0.25, 0.28, 1],
         mass=0.15,
+        contype=0,
+        conaffinity=0,
+    )
+    # Its collision shape: a bounding sphere (exact distances; disc-disc distances are not).
+    body.add_geom(
+        name=f"{prefix}mallet_adapter_collision",
+        type=mujoco.mjtGeom.mjGEOM_SPHERE,
+        size=[ADAPTER_RADIUS_M, 0, 0],
+        pos=[0, 0, 0.5 * ADAPTER_LENGTH_M],
+        group=3,
+        density=0.0,
     )
     z0 = ADAPTER_LENGTH_M
     z1 = TOOL_LENGTH_M - HEAD_RADIUS_M

@@ -137,7 +137,7 @@ class DualUR5Mallets(Embodiment):
         if not model.get("collision_avoidance", False):
             return None
         return {
-            "min_distance_m": float(model.get("collision_min_distance_m", 0.02)),
+            "min_distance_m": float(model.get("collision_min_distance_m", 0.03)),
             "detection_distance_m": float(model.get("collision_detection_distance_m", 0.08)),
         }
 
@@ -255,3 +255,7 @@ class DualUR5Mallets(Embodiment):
             collision_min_distance_m=collision["min_distance_m"],
             collision_detection_distance_m=collision["detection_distance_m"],
         )
+
+    @property
+    def mallet_head_radius_m(self) -> float:
+        return mallet.HEAD_RADIUS_M

@@ -175,7 +175,7 @@ def add_xylophone(spec: mujoco.MjSpec, xylo: Xylophone, bars: bool = True) -> No
 
 @dataclass(frozen=True)
 class Onset:
-    """A detected note: time (s, on the replay's plan clock), bar, peak downward speed (m/s)."""
+    """A detected note: time (s, on the replay's plan clock), bar, downward speed (m/s) then."""
 
     time_s: float
     note: str
@@ -186,24 +186,28 @@ class NoteDetector:
     """Step observer (`replay(..., step_observers=[...])`): bar speed threshold with re-arming.
 
     A bar sounds when its downward speed exceeds `on_speed_m_s` while armed. It is re-armed once
-    it is within `rest_m` of its rest height and slower than `rest_speed_m_s`, so a held or
-    resting mallet (bar pressed down, still) never sounds again.
+    it has stayed within `rest_m` of its rest height, slower than `rest_speed_m_s`, for `rest_s`
+    seconds, so neither a held or resting mallet (bar pressed down, still) nor the bar's swing back
+    through its rest height sounds again.
     """
 
     def __init__(
         self,
         xylo: Xylophone,
-        on_speed_m_s: float = 0.05,
-        rest_m: float = 0.002,
+        on_speed_m_s: float = 0.1,
+        rest_m: float = 0.001,
         rest_speed_m_s: float = 0.01,
+        rest_s: float = 0.03,
     ) -> None:
         self.xylo = xylo
         self.on_speed_m_s = on_speed_m_s
         self.rest_m = rest_m
         self.rest_speed_m_s = rest_speed_m_s
+        self.rest_s = rest_s
         self.onsets: list[Onset] = []
         self._adr: tuple[np.ndarray, np.ndarray] | None = None
         self._armed = np.ones(len(xylo.bars), dtype=bool)
+        self._rest_since = np.zeros(len(xylo.bars))
 
     def __call__(self, model: mujoco.MjModel, data: mujoco.MjData, t_s: float) -> None:
         if self._adr is None:
@@ -216,7 +220,8 @@ class NoteDetector:
         z = data.qpos[qadr]
         v = data.qvel[vadr]
         rest = (np.abs(z) < self.rest_m) & (np.abs(v) < self.rest_speed_m_s)
-        self._armed |= rest
+        self._rest_since[~rest] = t_s
+        self._armed |= rest & (t_s - self._rest_since >= self.rest_s)
         hit = self._armed & (-v > self.on_speed_m_s)
         for i in np.flatnonzero(hit):
             self.onsets.append(Onset(float(t_s), self.xylo.bars[i].note, float(-v[i])))
