@@ -42,6 +42,29 @@ ARMATURE = 0.1
 GRIPPER_PREFIX = "gripper/"
 
 
+def panda_urdf(T_flange_mount: np.ndarray, T_mount_tcp: np.ndarray) -> yourdfpy.URDF:
+    """The Panda without its stock hand, with frames `gripper_mount` (on `panda_link8`) and `tcp`
+    (on `gripper_mount`); also used by the dexterous-hand plugins to mount a hand."""
+    urdf = load_urdf(example_robot_data_dir() / "panda_description" / "urdf" / "panda.urdf")
+    remove_links(urdf, STOCK_HAND)
+    with_frame(urdf, "gripper_mount", "panda_link8", T_flange_mount)
+    with_frame(urdf, "tcp", "gripper_mount", T_mount_tcp)
+    return urdf
+
+
+def panda_arm_spec(urdf: yourdfpy.URDF, modelname: str) -> mujoco.MjSpec:
+    """MjSpec of `panda_urdf` with sites `tcp` and `gripper_mount`, servos and keyframe `home`."""
+    spec = mjspec_from_urdf(urdf)
+    spec.modelname = modelname
+    spec.body("tcp").add_site(name="tcp", size=[0.004, 0.004, 0.004], rgba=[1, 0, 0, 0.6])
+    spec.body("gripper_mount").add_site(name="gripper_mount")
+    # The FCI compensates gravity; so do these position servos.
+    add_position_servos(
+        spec, JOINTS, HOME_Q, KP, EFFORT_NM, dampratio=DAMP_RATIO, armature=ARMATURE
+    )
+    return spec
+
+
 class FrankaRobotiq(Embodiment):
     """Panda + 2F-85: one arm `arm` carrying the tool (default tool name `gripper`)."""
 
@@ -64,25 +87,13 @@ class FrankaRobotiq(Embodiment):
         return T
 
     def _urdf(self) -> yourdfpy.URDF:
-        urdf = load_urdf(example_robot_data_dir() / "panda_description" / "urdf" / "panda.urdf")
-        remove_links(urdf, STOCK_HAND)
-        with_frame(urdf, "gripper_mount", "panda_link8", self.T_flange_mount)
-        with_frame(urdf, "tcp", "gripper_mount", gripper.T_base_tcp())
-        return urdf
+        return panda_urdf(self.T_flange_mount, gripper.T_base_tcp())
 
     def urdf_path(self) -> Path:
         return cached_urdf_file(self._urdf(), "franka_2f85")
 
     def _arm_spec(self) -> mujoco.MjSpec:
-        spec = mjspec_from_urdf(self._urdf())
-        spec.modelname = "franka_2f85"
-        spec.body("tcp").add_site(name="tcp", size=[0.004, 0.004, 0.004], rgba=[1, 0, 0, 0.6])
-        spec.body("gripper_mount").add_site(name="gripper_mount")
-        # The FCI compensates gravity; so do these position servos.
-        add_position_servos(
-            spec, JOINTS, HOME_Q, KP, EFFORT_NM, dampratio=DAMP_RATIO, armature=ARMATURE
-        )
-        return spec
+        return panda_arm_spec(self._urdf(), "franka_2f85")
 
     # ---------------------------------------------------------------- Embodiment interface
     def ik_spec(self) -> mujoco.MjSpec:

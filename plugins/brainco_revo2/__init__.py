@@ -1,0 +1,52 @@
+"""BrainCo Revo2 dexterous hand plugin (entry point `brainco_revo2`): on the Panda or floating.
+
+Commands are the joint targets (rad) in the Stark SDK motor order: thumb flex, thumb rotation,
+index, middle, ring, pinky.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from tcidm_core.config import EmbodimentConfig
+from tcidm_core.embodiment import Embodiment
+from tcidm_core.hands.robot_hand import RobotHandSpec
+from tcidm_core.hookspecs import hookimpl
+from tcidm_core.registry import EmbodimentEntry
+
+ROOT = Path(__file__).resolve().parents[2]
+CONFIG_PATH = ROOT / "embodiments" / "brainco_revo2.toml"
+WEIGHTS_PATH = Path(__file__).resolve().parent / "retargeter.safetensors"
+HAND = RobotHandSpec(
+    name="brainco_revo2",
+    mjcf_path=ROOT / "robots" / "brainco_revo2" / "brainco_revo2.xml",
+    actuators=("thumb_flex", "thumb_rotation", "index", "middle", "ring", "pinky"),
+    tip_sites=("thumb_tip", "index_tip", "middle_tip", "ring_tip", "pinky_tip"),
+    root_bodies=(
+        "thumb_metacarpal",
+        "index_proximal",
+        "middle_proximal",
+        "ring_proximal",
+        "pinky_proximal",
+    ),
+    native_units="radians",
+)
+
+
+def _build(config: EmbodimentConfig) -> Embodiment:
+    from tcidm_plugins.dexhand import DexHandEmbodiment
+
+    return DexHandEmbodiment(config, HAND, WEIGHTS_PATH)
+
+
+@hookimpl
+def tcidm_register_embodiments(register: Callable[[EmbodimentEntry], None]) -> None:
+    register(
+        EmbodimentEntry(
+            name="brainco_revo2",
+            factory=_build,
+            config_path=CONFIG_PATH,
+            description="BrainCo Revo2 dexterous hand on the Panda (or floating), hand retargeting",
+        )
+    )

@@ -1,0 +1,52 @@
+"""Inspire RH56 (DFX) dexterous hand plugin (entry point `inspire_rh56`): on the Panda or floating.
+
+Commands are Inspire's 0-1000 per actuator (1000 = open) in the order pinky, ring, middle, index,
+thumb bend, thumb rotation; `HAND.native_units` maps them to the MJCF position targets (rad).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from tcidm_core.config import EmbodimentConfig
+from tcidm_core.embodiment import Embodiment
+from tcidm_core.hands.robot_hand import RobotHandSpec
+from tcidm_core.hookspecs import hookimpl
+from tcidm_core.registry import EmbodimentEntry
+
+ROOT = Path(__file__).resolve().parents[2]
+CONFIG_PATH = ROOT / "embodiments" / "inspire_rh56.toml"
+WEIGHTS_PATH = Path(__file__).resolve().parent / "retargeter.safetensors"
+HAND = RobotHandSpec(
+    name="inspire_rh56",
+    mjcf_path=ROOT / "robots" / "inspire_rh56" / "inspire_rh56.xml",
+    actuators=("pinky", "ring", "middle", "index", "thumb_bend", "thumb_rotation"),
+    tip_sites=("thumb_tip", "index_tip", "middle_tip", "ring_tip", "pinky_tip"),
+    root_bodies=(
+        "thumb_base",
+        "index_proximal",
+        "middle_proximal",
+        "ring_proximal",
+        "pinky_proximal",
+    ),
+    native_units="permille_open_high",
+)
+
+
+def _build(config: EmbodimentConfig) -> Embodiment:
+    from tcidm_plugins.dexhand import DexHandEmbodiment
+
+    return DexHandEmbodiment(config, HAND, WEIGHTS_PATH)
+
+
+@hookimpl
+def tcidm_register_embodiments(register: Callable[[EmbodimentEntry], None]) -> None:
+    register(
+        EmbodimentEntry(
+            name="inspire_rh56",
+            factory=_build,
+            config_path=CONFIG_PATH,
+            description="Inspire RH56 dexterous hand on the Panda (or floating), hand retargeting",
+        )
+    )
