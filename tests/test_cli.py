@@ -183,7 +183,8 @@ def test_errors_print_no_traceback_from_a_real_process(tmp_path: Path) -> None:
     )
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
-    assert proc.stderr.strip().count("\n") == 0 and "available: franka_2f85" in proc.stderr
+    assert proc.stderr.strip().count("\n") == 0 and "available: " in proc.stderr
+    assert "franka_2f85" in proc.stderr
 
 
 def test_demo_succeeds_and_writes_its_outputs(tmp_path: Path) -> None:

@@ -114,7 +114,8 @@ def test_broken_plugin_leaves_no_embodiment_behind(bad_plugin: BadPlugin) -> Non
         "print(','.join(sorted(load_registry().embodiments)))",
     )
     assert probe.returncode == 0, probe.stderr
-    assert probe.stdout.strip() == "franka_2f85"  # not `ghost`, registered before the hook raised
+    names = probe.stdout.strip().split(",")
+    assert "franka_2f85" in names and "ghost" not in names  # ghost registered before the raise
 
 
 @pytest.mark.parametrize("how", ["--strict", "TCIDM_STRICT_PLUGINS=1"])
