@@ -29,7 +29,11 @@ def run_bench(what: str, registry: Registry, args: argparse.Namespace) -> str:
         embodiment = registry.create(args.embodiment, overrides=list(args.set or []))
         table = run(embodiment, width, height, args.duration, min(args.scenarios, 6), plot)
         return f"{table}\nplot of one scenario: {plot}"
-    raise TcidmError(f"unknown benchmark {what!r}; valid: ik, perception")
+    if what == "retarget":
+        from tcidm_core.hands.bench import run as bench_retarget
+
+        return bench_retarget(registry, args.hand, args.poses)
+    raise TcidmError(f"unknown benchmark {what!r}; valid: ik, perception, retarget")
 
 
 def bench_ik_embodiment(

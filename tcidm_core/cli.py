@@ -279,6 +279,12 @@ def _parse_size(text: str) -> tuple[int, int]:
     return int(w), int(h)
 
 
+def cmd_train(args: argparse.Namespace) -> int:
+    from tcidm_core.hands.commands import cmd_train as train
+
+    return train(args, _registry(args))
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from tcidm_core.bench import run_bench
 
@@ -359,8 +365,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="benchmarks that print a table")
     p.add_argument(
         "what",
-        choices=["ik", "perception"],
-        help="ik: mink vs placo waypoint rate + sim RTF; perception: TCP accuracy on renders",
+        choices=["ik", "perception", "retarget"],
+        help="ik: mink vs placo waypoint rate + sim RTF; perception: TCP accuracy on renders; "
+        "retarget: learned vs optimisation hand retargeters",
     )
     _add_embodiment_args(p, default=DEFAULT_EMBODIMENT)
     p.add_argument("--waypoints", type=int, default=600, help="ik: trajectory length")
@@ -368,7 +375,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenarios", type=int, default=6, help="perception: how many (max 6)")
     p.add_argument("--duration", type=float, help="perception: clip length (s; default all)")
     p.add_argument("--plot", default="tcidm_out/bench_perception.png", help="perception: PNG")
+    p.add_argument("--hand", action="append", help="retarget: hand plugin(s) (default: all)")
+    p.add_argument("--poses", type=int, default=500, help="retarget: held-out poses")
     p.set_defaults(func=cmd_bench)
+
+    from tcidm_core.hands.commands import add_train_parser
+
+    add_train_parser(sub)
+    sub.choices["train"].set_defaults(func=cmd_train)
     return parser
 
 

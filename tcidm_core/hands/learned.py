@@ -18,6 +18,7 @@ from tcidm_core.hands.robot_hand import RobotHand
 
 FEATURES = 63
 HIDDEN = (256, 256)
+SMALL_BATCH = 256
 
 
 def features(kp_wrist: np.ndarray) -> np.ndarray:
@@ -98,9 +99,18 @@ class LearnedRetargeter:
         self._torch = torch
 
     def closure(self, kp_wrist: np.ndarray) -> np.ndarray:
-        x = self._torch.from_numpy(features(kp_wrist).astype(np.float32))
-        with self._torch.inference_mode():
-            return self.net(x).numpy().astype(np.float64)
+        torch = self._torch
+        x = torch.from_numpy(features(kp_wrist).astype(np.float32))
+        # A few poses are latency-bound: intra-op threads only add synchronisation there.
+        threads = torch.get_num_threads()
+        if x.shape[0] < SMALL_BATCH and threads > 1:
+            torch.set_num_threads(1)
+        try:
+            with torch.inference_mode():
+                return self.net(x).numpy().astype(np.float64)
+        finally:
+            if torch.get_num_threads() != threads:
+                torch.set_num_threads(threads)
 
     def __call__(self, kp_wrist: np.ndarray, warm_start: bool = True) -> np.ndarray:
         """(N, 21, 3) -> (N, 6) ctrl (rad), always within the actuator ranges."""

@@ -61,6 +61,17 @@ def train(
 ) -> TrainResult:
     torch = _torch()
     torch.manual_seed(settings.seed)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # a small MLP: threads only add contention on a shared CPU
+    try:
+        return _train(hand, out, settings, progress, torch)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _train(
+    hand: RobotHand, out: Path, settings: TrainSettings, progress: bool, torch
+) -> TrainResult:  # type: ignore[no-untyped-def]
     t0 = time.perf_counter()
     kp, ctrl = labelled_poses(hand, settings.poses, settings.seed, progress)
     label_s = time.perf_counter() - t0
@@ -85,7 +96,7 @@ def train(
             optim.zero_grad()
             loss.backward()
             optim.step()
-            total += float(loss) * len(idx)
+            total += float(loss.detach()) * len(idx)
         sched.step()
         net.eval()
         with torch.no_grad():

@@ -92,7 +92,7 @@ def replay(
     data = mujoco.MjData(model)
     try:
         act_ids = np.array([model.actuator(name).id for name in plan.actuator_names])
-        qadr = np.array([model.joint(name).qposadr[0] for name in plan.joint_names])
+        qadr = np.array([model.joint(name).qposadr[0] for name in plan.joint_names], dtype=int)
         body_ids = {name: model.body(name).id for name in track_bodies}
     except KeyError as exc:
         raise JointMismatchError(f"replay: the simulated model has no element {exc}") from None
