@@ -15,7 +15,7 @@ from tcidm_core.ik.base import IKBackend
 from tcidm_core.motion import wobble_trajectory
 from tcidm_core.registry import Registry
 
-BENCHMARKS = ("ik", "perception", "pick-place", "gripper-head")
+BENCHMARKS = ("ik", "perception", "pick-place", "gripper-head", "retarget")
 
 
 def run_bench(what: str, registry: Registry, args: argparse.Namespace) -> str:
@@ -41,6 +41,10 @@ def run_bench(what: str, registry: Registry, args: argparse.Namespace) -> str:
         return run_pick_place(
             embodiment, args.scenes, width, height, Path(args.cache), what == "pick-place"
         )
+    if what == "retarget":
+        from tcidm_core.hands.bench import run as bench_retarget
+
+        return bench_retarget(registry, args.hand, args.poses)
     raise TcidmError(f"unknown benchmark {what!r}; valid: {list(BENCHMARKS)}")
 
 

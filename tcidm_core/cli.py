@@ -280,6 +280,10 @@ def _parse_size(text: str) -> tuple[int, int]:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
+    if args.what == "retargeter":
+        from tcidm_core.hands.commands import cmd_train as train
+
+        return train(args, _registry(args))
     from tcidm_core.heads.train_cli import train_gripper_head
 
     return train_gripper_head(args, _embodiment(args))
@@ -377,14 +381,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--val-fraction", type=float, default=0.2, help="share of held-out scenes")
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=cmd_train)
+    from tcidm_core.hands.commands import add_train_parser
+
+    add_train_parser(train)
+    train.choices["retargeter"].set_defaults(func=cmd_train)
 
     p = sub.add_parser("bench", help="benchmarks that print a table")
     p.add_argument(
         "what",
-        choices=["ik", "perception", "pick-place", "gripper-head"],
+        choices=["ik", "perception", "pick-place", "gripper-head", "retarget"],
         help="ik: mink vs placo waypoint rate + sim RTF; perception: TCP accuracy on renders; "
         "pick-place: success over held-out scenes per aperture head; gripper-head: aperture "
-        "accuracy and rate only",
+        "accuracy and rate only; retarget: learned vs optimisation hand retargeters",
     )
     _add_embodiment_args(p, default=DEFAULT_EMBODIMENT)
     p.add_argument("--waypoints", type=int, default=600, help="ik: trajectory length")
@@ -396,7 +404,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--cache", default="tcidm_out/bench_scenes", help="pick-place: rendered bundles (reused)"
     )
+    p.add_argument("--hand", action="append", help="retarget: hand plugin(s) (default: all)")
+    p.add_argument("--poses", type=int, default=500, help="retarget: held-out poses")
     p.set_defaults(func=cmd_bench)
+
     return parser
 
 
