@@ -257,6 +257,7 @@ def cmd_render(args: argparse.Namespace) -> int:
         occluder=args.occluder,
         relative_depth=args.relative_depth is not None,
         flicker=args.relative_depth if args.relative_depth is not None else 0.0,
+        vary_aperture=args.vary_aperture,
     )
     embodiment = _embodiment(args)
     start = time.perf_counter()
@@ -359,6 +360,11 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         metavar="FLICKER",
         help="also write depth/*.npy, relative depth with this per-frame flicker (0.01 = 1 %%)",
+    )
+    p.add_argument(
+        "--vary-aperture",
+        action="store_true",
+        help="training renders: close in the air first, dwell open around the placed cube",
     )
     p.add_argument("--start", type=float, default=0.0, help="clip start in the plan (s)")
     clip = p.add_mutually_exclusive_group()

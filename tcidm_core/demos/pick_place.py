@@ -48,6 +48,11 @@ class PickPlaceTask:
     """Yaw of the gripper when it places the cube (rad)."""
     carry_tilt_rad: float = 0.25
     """Tilt of the gripper about the world x axis half way through the transport (rad)."""
+    air_grip: float | None = None
+    """If set, the gripper first closes to this normalised aperture at home and reopens (1.5 s
+    more at the start): training renders see apertures with no object between the fingers."""
+    release_dwell_s: float = 0.0
+    """Extra time (s) the opened gripper stays around the placed cube before it rises."""
 
 
 def pick_place_plan(embodiment: Embodiment, task: PickPlaceTask, tool: str = "gripper") -> ToolPlan:
@@ -75,18 +80,26 @@ def pick_place_plan(embodiment: Embodiment, task: PickPlaceTask, tool: str = "gr
     open_m, closed_m = stroke, 0.0
     a, b = task.cube_yaw_rad, task.place_yaw_rad
     mx, my = (cx + tx) / 2, (cy + ty) / 2
-    keys = [
-        Keyframe(0.0, T_home, open_m),
-        Keyframe(2.0, pose(cx, cy, z_above, a), open_m),
-        Keyframe(3.2, pose(cx, cy, z_grasp, a), open_m),
-        Keyframe(3.5, pose(cx, cy, z_grasp, a), open_m),
-        Keyframe(4.2, pose(cx, cy, z_grasp, a), closed_m),
-        Keyframe(5.4, pose(cx, cy, z_lift, a), closed_m),
-        Keyframe(6.3, pose(mx, my, z_lift + 0.03, (a + b) / 2, task.carry_tilt_rad), closed_m),
-        Keyframe(7.2, pose(tx, ty, z_lift, b), closed_m),
-        Keyframe(8.4, pose(tx, ty, z_place, b), closed_m),
-        Keyframe(9.0, pose(tx, ty, z_place, b), open_m),
-        Keyframe(10.0, pose(tx, ty, z_above, b), open_m),
+    keys = [Keyframe(0.0, T_home, open_m)]
+    t0 = 0.0
+    if task.air_grip is not None:
+        air_m = float(np.clip(task.air_grip, 0.0, 1.0)) * stroke
+        keys += [Keyframe(0.6, T_home, air_m), Keyframe(0.9, T_home, air_m)]
+        keys += [Keyframe(1.5, T_home, open_m)]
+        t0 = 1.5
+    dwell = task.release_dwell_s
+    keys += [
+        Keyframe(t0 + 2.0, pose(cx, cy, z_above, a), open_m),
+        Keyframe(t0 + 3.2, pose(cx, cy, z_grasp, a), open_m),
+        Keyframe(t0 + 3.5, pose(cx, cy, z_grasp, a), open_m),
+        Keyframe(t0 + 4.2, pose(cx, cy, z_grasp, a), closed_m),
+        Keyframe(t0 + 5.4, pose(cx, cy, z_lift, a), closed_m),
+        Keyframe(t0 + 6.3, pose(mx, my, z_lift + 0.03, (a + b) / 2, task.carry_tilt_rad), closed_m),
+        Keyframe(t0 + 7.2, pose(tx, ty, z_lift, b), closed_m),
+        Keyframe(t0 + 8.4, pose(tx, ty, z_place, b), closed_m),
+        Keyframe(t0 + 9.0, pose(tx, ty, z_place, b), open_m),
+        *([Keyframe(t0 + 9.0 + dwell, pose(tx, ty, z_place, b), open_m)] if dwell > 0 else []),
+        Keyframe(t0 + 10.0 + dwell, pose(tx, ty, z_above, b), open_m),
     ]
     times, poses, aperture_m = sample_keyframes(keys, task.fps)
     return ToolPlan.single(

@@ -7,7 +7,7 @@ the robot's real kinematics. The clip is a window of the plan's frames.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -57,14 +57,17 @@ def gripper_tool(embodiment: Embodiment) -> str:
     return grippers[0]
 
 
-def sample_task(rng: np.random.Generator) -> PickPlaceTask:
-    """Cube in x 0.42-0.62 m, |y| <= 0.25 m; target 0.2-0.35 m away, x 0.35-0.65, |y| <= 0.3."""
+def sample_task(rng: np.random.Generator, vary_aperture: bool = False) -> PickPlaceTask:
+    """Cube in x 0.42-0.62 m, |y| <= 0.25 m; target 0.2-0.35 m away, x 0.35-0.65, |y| <= 0.3.
+
+    `vary_aperture` (training renders): also close in the air first, to 0-0.8 of the stroke,
+    and keep the opened gripper around the placed cube for 0.3-1.0 s."""
     while True:
         cube = np.array([rng.uniform(0.42, 0.62), rng.uniform(-0.25, 0.25)])
         angle = rng.uniform(0, 2 * np.pi)
         target = cube + rng.uniform(0.2, 0.35) * np.array([np.cos(angle), np.sin(angle)])
         if 0.35 <= target[0] <= 0.65 and abs(target[1]) <= 0.3:
-            return PickPlaceTask(
+            task = PickPlaceTask(
                 cube_xy=(float(cube[0]), float(cube[1])),
                 target_xy=(float(target[0]), float(target[1])),
                 fps=FPS,
@@ -72,6 +75,10 @@ def sample_task(rng: np.random.Generator) -> PickPlaceTask:
                 place_yaw_rad=float(rng.uniform(-0.8, 0.8)),
                 carry_tilt_rad=float(rng.uniform(-0.3, 0.3)),
             )
+            if vary_aperture:
+                air, dwell = rng.uniform(0.0, 0.8), rng.uniform(0.3, 1.0)
+                task = replace(task, air_grip=float(air), release_dwell_s=float(dwell))
+            return task
 
 
 def clip_frames(times_s: np.ndarray, options: RenderOptions) -> np.ndarray:
@@ -95,7 +102,7 @@ def expert_motion(
     """Draw a task whose plan is reachable over the clip and solve it (IK) on `embodiment`."""
     tool = gripper_tool(embodiment)
     for _ in range(tries):
-        task = sample_task(rng)
+        task = sample_task(rng, options.vary_aperture)
         plan = pick_place_plan(embodiment, task, tool=tool)
         frames = clip_frames(plan.times, options)
         joint_plan = _head(embodiment.solve(plan), int(frames[-1]) + 1)

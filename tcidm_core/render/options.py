@@ -32,6 +32,9 @@ class RenderOptions:
     flicker of the scale with standard deviation `flicker` (0.01 = 1 %), a Gaussian blur of
     `blur_px` pixels (sigma) that smears the tool's silhouette, and per-pixel relative noise `noise`.
 
+    Expert: `vary_aperture` (for training aperture heads) adds a close-and-reopen in the air
+    before the pick and a dwell with the opened gripper around the placed cube.
+
     Depth: pixels farther than `far_m` (m) are invalid (0 in `depth0.npy`). Ground truth:
     `gt_masks` stores the visible tool mask per frame, `gt_depth` the metric depth per frame.
     """
@@ -54,6 +57,7 @@ class RenderOptions:
     far_m: float = 4.0
     gt_masks: bool = True
     gt_depth: bool = False
+    vary_aperture: bool = False
 
     def __post_init__(self) -> None:
         if not (16 <= self.width <= 1920 and 16 <= self.height <= 1080):
