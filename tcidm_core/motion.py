@@ -47,7 +47,8 @@ def sample_keyframes(
     se3 = [SE3.from_matrix(np.asarray(k.T_base_tcp, dtype=np.float64)) for k in keyframes]
     seg = np.clip(np.searchsorted(key_t, times, side="right") - 1, 0, key_t.size - 2)
     for i, (t, j) in enumerate(zip(times, seg)):
-        s = float(min_jerk(np.array((t - key_t[j]) / (key_t[j + 1] - key_t[j]))))
+        u = np.clip((t - key_t[j]) / (key_t[j + 1] - key_t[j]), 0.0, 1.0)  # float round-off
+        s = float(np.clip(min_jerk(np.array(u)), 0.0, 1.0))
         poses[i] = se3[j].interpolate(se3[j + 1], s).as_matrix()
         effector[i] = (1 - s) * keyframes[j].effector + s * keyframes[j + 1].effector
     return times, poses, effector

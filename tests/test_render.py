@@ -306,3 +306,23 @@ def test_cli_render_writes_a_bundle_and_reports_errors_in_one_line(
     assert not bad.exists()
     assert main(["render", "--out", str(bad), "--size", "640by480"]) == 2
     assert "WIDTHxHEIGHT" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("seed", [200, 201, 202])
+def test_training_expert_closes_in_the_air_and_dwells_open_at_the_place(
+    franka: Embodiment, seed: int
+) -> None:
+    from tcidm_core.render.expert import expert_motion
+    from tcidm_core.render.layout import streams
+
+    options = RenderOptions(seed=seed, vary_aperture=True)
+    motion = expert_motion(franka, streams(seed)["task"], options)
+    aperture = motion.tool_plan.tool("gripper").effector.aperture
+    times = motion.tool_plan.times
+    task = motion.task
+    assert task.air_grip is not None and 0.3 <= task.release_dwell_s <= 1.0
+    at_home = times < 1.5
+    assert aperture[at_home].min() == pytest.approx(task.air_grip, abs=1e-6)
+    assert aperture[times > times[-1] - 1.0].min() == pytest.approx(1.0)  # opened, then rises
+    plain = expert_motion(franka, streams(seed)["task"], RenderOptions(seed=seed)).tool_plan
+    assert times[-1] == pytest.approx(plain.times[-1] + 1.5 + task.release_dwell_s, abs=0.04)
