@@ -179,9 +179,7 @@ def perceive(
         for tool, tr in trackers.items():
             tr.trace.depth_scale_shift.append(fit)
             if t == 0:
-                tr.aperture_m.append(
-                    float(tr.model.aperture_m) if tr.model.aperture_m is not None else np.nan
-                )
+                tr.aperture_m.append(tr.opening_m)
                 tr.reseed(gray, tr.T, depth)
                 out_T[tool][0], valid[tool][0] = tr.T, True
                 tr.trace.n_tracks.append(tr.uv.shape[0])
@@ -206,9 +204,7 @@ def perceive(
                 tr.unconfirmed = 0 if ok else tr.unconfirmed + 1
             out_T[tool][t], valid[tool][t], residual[tool][t] = tr.T, ok, res
             tr.trace.n_inliers.append(n_inl)
-            tr.aperture_m.append(
-                float(tr.model.aperture_m) if tr.model.aperture_m is not None else np.nan
-            )
+            tr.aperture_m.append(tr.opening_m)
             tr.trace.tracks_uv.append(tr.uv.copy())
             tr.reseed(gray, tr.T, depth)
         prev = gray

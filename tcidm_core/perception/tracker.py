@@ -50,6 +50,7 @@ class ToolTracker:
                 np.argmin([abs(float(m.aperture_m or 0) - aperture0_m) for m in models])
             )
         self.aperture_m: list[float] = []
+        self.opening_fit_m: float | None = None
         self.finger_samples = moving_part_samples(models, self.rng_init(settings.seed))
         self.camera = camera
         self.settings = settings
@@ -123,7 +124,29 @@ class ToolTracker:
         best = min(near, key=lambda i: total[i])
         changed = best != self.level
         self.level = best
+        self.opening_fit_m = self._sub_level(total, best)
         return changed
+
+    def _sub_level(self, total: np.ndarray, best: int) -> float | None:
+        """Opening (m) at the vertex of the parabola through the costs of the best level and its
+        neighbours (within half a level of the best), or the best level's at the ends."""
+        a = [m.aperture_m for m in self.models]
+        if a[best] is None:
+            return None
+        if not 0 < best < len(a) - 1:
+            return float(a[best])  # type: ignore[arg-type]
+        c_m, c_0, c_p = total[best - 1], total[best], total[best + 1]
+        curve = c_m - 2.0 * c_0 + c_p
+        delta = float(np.clip(0.5 * (c_m - c_p) / curve, -0.5, 0.5)) if curve > 0 else 0.0
+        lo, mid, hi = (float(a[i]) for i in (best - 1, best, best + 1))  # type: ignore[arg-type]
+        return mid + delta * ((hi - mid) if delta > 0 else (mid - lo))
+
+    @property
+    def opening_m(self) -> float:
+        """The effector opening the model fit currently sees (m); NaN for a rigid tool."""
+        if self.opening_fit_m is not None:
+            return self.opening_fit_m
+        return float(self.model.aperture_m) if self.model.aperture_m is not None else np.nan
 
     # -------------------------------------------------------------------- masks and seeding
     def visible_mask(self, T: np.ndarray, depth: np.ndarray | None) -> np.ndarray:
