@@ -213,6 +213,9 @@ def cmd_demo(args: argparse.Namespace) -> int:
             f"  video  rendered plan bundle (seed {args.seed}) -> perception "
             f"{p['ms_per_frame']:.1f} ms/frame, {p['frames']} frames"
         )
+        for tool, head in p.get("effector_heads", {}).items():
+            what = " + ".join(str(head[k]) for k in ("source", "encoder") if k in head)
+            print(f"  state  {tool}: aperture from the {what} head")
     print(
         f"  IK     {report['ik']['waypoints']} waypoints, max error "
         f"{report['ik']['pos_err_mm_max']:.3f} mm / {report['ik']['rot_err_deg_max']:.3f} deg, "
