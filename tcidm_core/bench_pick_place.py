@@ -21,7 +21,6 @@ import numpy as np
 from tcidm_core.effector import GripperState
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.heads.aperture import load_gripper_head, median5
-from tcidm_core.heads.config import GripperHeadConfig
 from tcidm_core.heads.metrics import ApertureScore, score_aperture
 from tcidm_core.tool_plan import ToolPlan
 
@@ -71,7 +70,8 @@ def perceive_scene(
     gt = GroundTruth.load(folder / FILENAME)
     result = perceive(bundle, embodiment)
     track = result.plan.tools[0]
-    learned = load_gripper_head(GripperHeadConfig(), embodiment, track.name)
+    config = dataclasses.replace(embodiment.config.gripper_head, source="learned")
+    learned = load_gripper_head(config, embodiment, track.name)
     start = time.perf_counter()
     raw = learned.predict(bundle.frames, bundle.camera, track.T_base_tcp)
     fps = bundle.n_frames / (time.perf_counter() - start)
