@@ -174,6 +174,12 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from tcidm_core.outdir import staged_output
 
     registry = _registry(args)
+    if args.task == "xylophone":
+        from tcidm_core.demos.xylophone_cli import DEFAULT_EMBODIMENT as XYLO_EMBODIMENT
+        from tcidm_core.demos.xylophone_cli import cmd_xylophone
+
+        name = XYLO_EMBODIMENT if args.embodiment == DEFAULT_EMBODIMENT else args.embodiment
+        return cmd_xylophone(args, registry, name)
     embodiment = registry.create(
         args.embodiment, Path(args.config) if args.config else None, list(args.set or [])
     )
@@ -327,7 +333,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_replay)
 
     p = sub.add_parser("demo", help="the main job: pick-and-place, IK, MuJoCo replay, check")
+    p.add_argument(
+        "task",
+        nargs="?",
+        default="pick_place",
+        choices=["pick_place", "xylophone"],
+        help="xylophone: dual UR5 mallets (embodiment default ur5_dual_mallets)",
+    )
     _add_embodiment_args(p, default=DEFAULT_EMBODIMENT)
+    p.add_argument("--melody", help="xylophone: a melody file to play (default: the yellow bar)")
+    p.add_argument("--plan-embodiment", help="xylophone: robot shown in the plan video")
     p.add_argument("--out", default="tcidm_out/demo", help="output folder")
     p.add_argument("--no-video", action="store_true", help="skip execution.mp4")
     p.add_argument("--scripted", action="store_true", help="skip the video: scripted ToolPlan")

@@ -26,15 +26,38 @@ def T_flange_tcp() -> np.ndarray:
     return T
 
 
-def add_mallet(flange: mujoco.MjsBody, prefix: str) -> mujoco.MjsBody:
+def _checker_material(spec: mujoco.MjSpec, name: str, rgb1: list[float], rgb2: list[float]) -> str:
+    """A cube-mapped checker material (yarn-wound head, taped handle): texture to track."""
+    spec.add_texture(
+        name=f"{name}_tex",
+        type=mujoco.mjtTexture.mjTEXTURE_CUBE,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+        rgb1=rgb1,
+        rgb2=rgb2,
+        width=64,
+        height=64,
+    )
+    textures = [""] * 10
+    textures[int(mujoco.mjtTextureRole.mjTEXROLE_RGB)] = f"{name}_tex"
+    spec.add_material(name=name, textures=textures, texrepeat=[2, 2])
+    return name
+
+
+def add_mallet(spec: mujoco.MjSpec, flange: mujoco.MjsBody, prefix: str) -> mujoco.MjsBody:
     """Add body `<prefix>mallet` with the mallet's geoms (`<prefix>mallet_*`) to the flange."""
+    head_mat = _checker_material(
+        spec, f"{prefix}mallet_head_mat", [0.1, 0.15, 0.5], [0.9, 0.85, 0.7]
+    )
+    grip_mat = _checker_material(
+        spec, f"{prefix}mallet_grip_mat", [0.15, 0.15, 0.15], [0.9, 0.6, 0.2]
+    )
     body = flange.add_body(name=f"{prefix}mallet")
     body.add_geom(
         name=f"{prefix}mallet_adapter",
         type=mujoco.mjtGeom.mjGEOM_CYLINDER,
         size=[ADAPTER_RADIUS_M, 0.5 * ADAPTER_LENGTH_M, 0],
         pos=[0, 0, 0.5 * ADAPTER_LENGTH_M],
-        rgba=[0.25, 0.25, 0.28, 1],
+        material=grip_mat,
         mass=0.15,
         contype=0,
         conaffinity=0,
@@ -55,7 +78,7 @@ def add_mallet(flange: mujoco.MjsBody, prefix: str) -> mujoco.MjsBody:
         type=mujoco.mjtGeom.mjGEOM_CAPSULE,
         fromto=[0, 0, z0 + HANDLE_RADIUS_M, 0, 0, z1 - HANDLE_RADIUS_M],
         size=[HANDLE_RADIUS_M, 0, 0],
-        rgba=[0.78, 0.62, 0.4, 1],
+        material=grip_mat,
         mass=0.03,
     )
     body.add_geom(
@@ -63,7 +86,7 @@ def add_mallet(flange: mujoco.MjsBody, prefix: str) -> mujoco.MjsBody:
         type=mujoco.mjtGeom.mjGEOM_SPHERE,
         size=[HEAD_RADIUS_M, 0, 0],
         pos=[0, 0, TOOL_LENGTH_M],
-        rgba=[0.15, 0.2, 0.55, 1],
+        material=head_mat,
         mass=0.03,
         friction=[0.6, 0.005, 0.0001],
     )

@@ -46,15 +46,18 @@ ARM_JOINTS = (
 ARMS = ("left", "right")
 FLANGE = "tool0"
 HOME_Q = {
-    "left": np.array([-0.8445, -1.7333, 1.7328, -1.5705, -1.5704, -0.8445]),
-    "right": np.array([0.3334, -1.7327, 1.7318, -1.5700, -1.5708, 0.3333]),
+    "left": np.array([-0.2995, -1.5649, 1.5781, -1.5840, -1.5707, -1.8703]),
+    "right": np.array([-0.1392, -1.5649, 1.5780, -1.5840, -1.5709, 1.4316]),
 }
 """Per arm (rad): elbow up, the mallet pointing down, its head 0.2 m above the table at
 (0.36, +-0.12) m for the default mounting, tool x axis along world -y (an IK solution)."""
+DEFAULT_MOUNT = {"left": ([0.40, 0.62, 0.0], -90.0), "right": ([0.40, -0.62, 0.0], 90.0)}
+"""The arms stand at the two ends of the xylophone, facing each other across it: each reaches its
+half of the bars from its own side, so the wrists never meet above the middle bars."""
 VELOCITY_RAD_S = np.pi
 """UR5 datasheet: 180 deg/s on every joint."""
 ELBOW_RANGE_RAD = np.pi
-KP = np.array([20000.0, 20000.0, 10000.0, 3000.0, 3000.0, 3000.0])
+KP = np.array([60000.0, 60000.0, 30000.0, 9000.0, 9000.0, 9000.0])
 """Position-servo stiffness per joint (N m / rad); the servos are critically damped."""
 EFFORT_NM = np.array([150.0, 150.0, 150.0, 28.0, 28.0, 28.0])
 """UR5 joint torque ratings (N m), as the URDF's `effort`."""
@@ -114,11 +117,11 @@ class DualUR5Mallets(Embodiment):
     def T_world_base(self, arm: str) -> np.ndarray:
         """Mounting of `arm`'s `base_link` in the world frame, from `[mount]` (4x4, m)."""
         mount = self._check_table("mount", MOUNT_KEYS)
-        default = {"left": [0.0, 0.36, 0.0], "right": [0.0, -0.36, 0.0]}[arm]
-        pos = np.asarray(mount.get(f"{arm}_pos_m", default), dtype=np.float64)
+        default_pos, default_yaw = DEFAULT_MOUNT[arm]
+        pos = np.asarray(mount.get(f"{arm}_pos_m", default_pos), dtype=np.float64)
         if pos.shape != (3,):
             raise ConfigError(f"[mount].{arm}_pos_m: expected [x, y, z] in metres, got {pos}")
-        yaw = np.deg2rad(float(mount.get(f"{arm}_yaw_deg", 0.0)))
+        yaw = np.deg2rad(float(mount.get(f"{arm}_yaw_deg", default_yaw)))
         T = np.eye(4)
         T[:3, :3] = [[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]]
         T[:3, 3] = pos
@@ -187,7 +190,7 @@ class DualUR5Mallets(Embodiment):
             spec.body(f"{arm}/tcp").add_site(
                 name=f"{arm}/tcp", size=[0.004, 0.004, 0.004], rgba=[1, 0, 0, 0.6], group=4
             )
-            mallet.add_mallet(spec.body(f"{arm}/{FLANGE}"), f"{arm}/")
+            mallet.add_mallet(spec, spec.body(f"{arm}/{FLANGE}"), f"{arm}/")
             # base_link is welded to the world, so MuJoCo does not filter it as shoulder_link's
             # parent: their meshes touch and would brake the shoulder pan joint.
             spec.add_exclude(bodyname1=f"{arm}/base_link", bodyname2=f"{arm}/shoulder_link")

@@ -31,16 +31,25 @@ from tcidm_core.tool_plan import ToolPlan, ToolTrack
 
 HOVER_M = 0.04
 """Height of the mallet head's lowest point above the bar's top face between strikes."""
-PRESS_M = 0.006
+PRESS_M = 0.012
 """How far below the top face the strike aims (the bar gives way on its spring)."""
 DOWN_S = 0.2
 UP_S = 0.2
-MIN_TRAVEL_S = 0.1
+MIN_TRAVEL_S = 0.05
+START_TRAVEL_S = 0.8
+"""From the start pose (straight down) to the first strike: the mallet also leans over."""
+CONTACT_LEAD_S = 0.015
+"""The head touches the bar this long before the note's onset: the measured delay from contact to
+the detected onset in this model (the bar must first reach `NoteDetector.on_speed_m_s`)."""
 REST_TRAVEL_S = 0.35
 """A mallet with at least twice this long until its next strike goes back to its start pose in
 between, out of the other mallet's way (two UR5 wrists cannot hover above neighbouring bars)."""
 HEAD_DOWN = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
-"""Mallet orientation while playing: tool z (out of the mallet) down, tool x along world -y."""
+"""Mallet orientation pointing straight down: tool z (out of the mallet) down, tool x along -y."""
+TILT_RAD = 0.0
+"""While playing, each mallet may lean outwards (its flange away from the xylophone's centre line)
+by this angle. 0: straight down, which tracks best in the plan video; the dual UR5 faces itself
+across the xylophone, so its wrists stay apart without leaning."""
 FPS = 30.0
 TAIL_S = 0.6
 CAMERAS = (
@@ -56,10 +65,20 @@ def _crossing_fraction() -> float:
     return float(s[np.searchsorted(min_jerk(s), target)])
 
 
-def head_pose(xylo: Xylophone, note: str, head_radius_m: float, above_m: float) -> np.ndarray:
-    """TCP pose with the head's lowest point `above_m` above the centre of `note`'s top face."""
+def playing_rotation(side: float) -> np.ndarray:
+    """Mallet orientation for a mallet on the +y (`side` > 0) or -y side of the xylophone."""
+    a = -np.sign(side) * TILT_RAD
+    Rx = np.array([[1.0, 0.0, 0.0], [0.0, np.cos(a), -np.sin(a)], [0.0, np.sin(a), np.cos(a)]])
+    return Rx @ HEAD_DOWN
+
+
+def head_pose(
+    xylo: Xylophone, note: str, head_radius_m: float, above_m: float, side: float = 0.0
+) -> np.ndarray:
+    """TCP pose with the head's lowest point `above_m` above the centre of `note`'s top face,
+    leaning outwards for a mallet on `side` (sign of y; 0: straight down)."""
     T = np.eye(4)
-    T[:3, :3] = HEAD_DOWN
+    T[:3, :3] = playing_rotation(side) if side else HEAD_DOWN
     T[:3, 3] = xylo.bar(note).centre_m + [0.0, 0.0, head_radius_m + above_m]
     return T
 
@@ -75,7 +94,7 @@ def strike_plan(
     """A `ToolPlan` for every tool of `embodiment` that plays `notes` (onsets on the plan clock).
 
     Tools start at their pose at `q_start` (default `home`), a tool without notes holds it, and a
-    mallet returns there between strikes when it has time (`REST_TRAVEL_S`).
+    mallet returns there (leaning outwards) between strikes when it has time (`REST_TRAVEL_S`).
     """
     T_start = embodiment.fk(embodiment.home_q if q_start is None else q_start)
     tools = list(embodiment.config.tools)
@@ -85,27 +104,35 @@ def strike_plan(
     if not notes:
         raise ConfigError("strike_plan: no notes to play")
     f = _crossing_fraction()
-    end_s = max(n.time_s for n in notes) + (1.0 - f) * DOWN_S + UP_S + TAIL_S
+    end_s = max(n.time_s for n in notes) + (1.0 - f) * DOWN_S + UP_S + REST_TRAVEL_S + TAIL_S
     tracks: list[ToolTrack] = []
     times = np.zeros(0)
     for tool in tools:
         keys = [Keyframe(0.0, T_start[tool])]
+        side = float(np.sign(T_start[tool][1, 3] - xylo.pos_m[1]))
+        T_rest = T_start[tool].copy()
+        T_rest[:3, :3] = playing_rotation(side)
         for note in sorted((n for n in notes if n.tool == tool), key=lambda n: n.time_s):
-            t_hover = note.time_s - f * DOWN_S
-            if len(keys) > 1 and t_hover - keys[-1].time_s >= 2 * REST_TRAVEL_S:
-                keys.append(Keyframe(keys[-1].time_s + REST_TRAVEL_S, T_start[tool]))
+            t_hover = note.time_s - CONTACT_LEAD_S - f * DOWN_S
+            if t_hover - keys[-1].time_s >= 2 * REST_TRAVEL_S:
+                if len(keys) > 1:  # back to rest after the previous strike
+                    keys.append(Keyframe(keys[-1].time_s + REST_TRAVEL_S, T_rest))
+                travel = REST_TRAVEL_S if len(keys) > 1 else START_TRAVEL_S
+                if t_hover - keys[-1].time_s > travel + 1e-6:  # wait there
+                    keys.append(Keyframe(t_hover - travel, keys[-1].T_base_tcp))
             if t_hover - keys[-1].time_s < MIN_TRAVEL_S:
                 raise ConfigError(
-                    f"note {note.note} at {note.time_s:.3f} s for {tool}: needs "
-                    f"{MIN_TRAVEL_S + f * DOWN_S:.2f} s after the previous strike of this mallet "
-                    f"(or after the start), got {note.time_s - keys[-1].time_s:.3f} s"
+                    f"note {note.note} at {note.time_s:.3f} s for {tool}: this mallet needs "
+                    f"{MIN_TRAVEL_S + f * DOWN_S + UP_S:.2f} s after its previous strike, got "
+                    f"{t_hover - keys[-1].time_s + f * DOWN_S + UP_S:.3f} s"
                 )
-            hover = head_pose(xylo, note.note, head_radius_m, HOVER_M)
+            hover = head_pose(xylo, note.note, head_radius_m, HOVER_M, side)
             keys.append(Keyframe(t_hover, hover))
-            keys.append(
-                Keyframe(t_hover + DOWN_S, head_pose(xylo, note.note, head_radius_m, -PRESS_M))
-            )
+            press = head_pose(xylo, note.note, head_radius_m, -PRESS_M, side)
+            keys.append(Keyframe(t_hover + DOWN_S, press))
             keys.append(Keyframe(t_hover + DOWN_S + UP_S, hover))
+        if len(keys) > 1:
+            keys.append(Keyframe(keys[-1].time_s + REST_TRAVEL_S, T_rest))
         if keys[-1].time_s < end_s - 1e-9:
             keys.append(Keyframe(end_s, keys[-1].T_base_tcp))
         times, poses, _ = sample_keyframes(keys, fps)

@@ -1,0 +1,50 @@
+"""The xylophone chain end to end: plan video -> both mallets perceived -> IK -> MuJoCo notes."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from tcidm_core.cli import main
+from tcidm_core.demos.xylophone_chain import run_xylophone_from_video
+from tcidm_core.demos.xylophone_cli import YELLOW_KEY
+from tcidm_core.registry import load_registry
+
+
+def test_yellow_bar_from_the_plan_video_sounds_and_no_other(tmp_path: Path) -> None:
+    ur5s = load_registry().create("ur5_dual_mallets")
+    outcome = run_xylophone_from_video(
+        ur5s, YELLOW_KEY, tmp_path, width=480, height=360, video=False
+    )
+    report = outcome.report()
+    assert [n for _, n in outcome.expert.played] == ["E5"]  # the video shows the yellow bar struck
+    assert [n for _, n in outcome.execution.played] == ["E5"], report["played"]
+    assert abs(outcome.execution.played[0][0] - YELLOW_KEY[0].time_s) < 0.05
+    assert report["score"]["wrong_bar_hits"] == 0
+    assert outcome.execution.contacts["arm_arm_steps"] == 0
+    assert outcome.execution.violations == {"position": 0, "velocity": 0}
+    for tool in ("left_mallet", "right_mallet"):  # both mallets were tracked in the video
+        assert report["perception"]["error_vs_render_mm"][tool]["mean"] < 15.0
+        assert (
+            report["perception"]["tools"][tool]["valid_frames"]
+            > 0.9 * outcome.joint_plan.n_waypoints
+        )
+    for name in (
+        "tool_plan.json",
+        "joint_plan.npz",
+        "timeline.png",
+        "report.json",
+        "bundle/video.mp4",
+    ):
+        assert (tmp_path / name).is_file(), name
+
+
+def test_demo_rejects_a_bad_melody_file_with_exit_code_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    melody = tmp_path / "bad.txt"
+    melody.write_text("tempo 120\n0 L H9\n")
+    code = main(["demo", "xylophone", "--melody", str(melody), "--out", str(tmp_path / "out")])
+    assert code == 2
+    assert "no bar 'H9'" in capsys.readouterr().err
