@@ -114,7 +114,9 @@ def test_broken_plugin_leaves_no_embodiment_behind(bad_plugin: BadPlugin) -> Non
         "print(','.join(sorted(load_registry().embodiments)))",
     )
     assert probe.returncode == 0, probe.stderr
-    assert probe.stdout.strip() == "franka_2f85"  # not `ghost`, registered before the hook raised
+    names = probe.stdout.strip().split(",")
+    assert "franka_2f85" in names  # the built-in plugins still load
+    assert "ghost" not in names  # registered before the hook raised
 
 
 @pytest.mark.parametrize("how", ["--strict", "TCIDM_STRICT_PLUGINS=1"])

@@ -11,12 +11,19 @@ from tcidm_core.hookspecs import hookimpl
 from tcidm_core.registry import EmbodimentEntry
 
 CONFIG_PATH = Path(__file__).resolve().parents[2] / "embodiments" / "ur5_dual_mallets.toml"
+FRANKA_CONFIG_PATH = CONFIG_PATH.with_name("franka_mallet.toml")
 
 
 def _build(config: EmbodimentConfig) -> Embodiment:
     from tcidm_plugins.ur5_dual_mallets.robot import DualUR5Mallets
 
     return DualUR5Mallets(config)
+
+
+def _build_franka(config: EmbodimentConfig) -> Embodiment:
+    from tcidm_plugins.ur5_dual_mallets.franka_mallet import FrankaMallet
+
+    return FrankaMallet(config)
 
 
 @hookimpl
@@ -27,5 +34,13 @@ def tcidm_register_embodiments(register: Callable[[EmbodimentEntry], None]) -> N
             factory=_build,
             config_path=CONFIG_PATH,
             description="Two UR5 arms, each with a xylophone mallet (bimanual mink or placo IK)",
+        )
+    )
+    register(
+        EmbodimentEntry(
+            name="franka_mallet",
+            factory=_build_franka,
+            config_path=FRANKA_CONFIG_PATH,
+            description="Franka Panda with a xylophone mallet (plan robot for cross-embodiment)",
         )
     )

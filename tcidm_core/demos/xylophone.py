@@ -36,6 +36,9 @@ PRESS_M = 0.012
 DOWN_S = 0.2
 UP_S = 0.2
 MIN_TRAVEL_S = 0.05
+LIFT_THEN_TRAVEL_S = 0.3
+"""With less time than `UP_S` + this before its next strike, a mallet lifts straight towards the
+next bar's hover pose (no separate lift): no fast sideways dash between neighbouring bars."""
 START_TRAVEL_S = 0.8
 """From the start pose (straight down) to the first strike: the mallet also leans over."""
 CONTACT_LEAD_S = 0.015
@@ -65,20 +68,23 @@ def _crossing_fraction() -> float:
     return float(s[np.searchsorted(min_jerk(s), target)])
 
 
-def playing_rotation(side: float) -> np.ndarray:
-    """Mallet orientation for a mallet on the +y (`side` > 0) or -y side of the xylophone."""
+def lean(side: float) -> np.ndarray:
+    """World rotation that leans a mallet on the +y (`side` > 0) or -y side outwards."""
     a = -np.sign(side) * TILT_RAD
-    Rx = np.array([[1.0, 0.0, 0.0], [0.0, np.cos(a), -np.sin(a)], [0.0, np.sin(a), np.cos(a)]])
-    return Rx @ HEAD_DOWN
+    return np.array([[1.0, 0.0, 0.0], [0.0, np.cos(a), -np.sin(a)], [0.0, np.sin(a), np.cos(a)]])
 
 
 def head_pose(
-    xylo: Xylophone, note: str, head_radius_m: float, above_m: float, side: float = 0.0
+    xylo: Xylophone,
+    note: str,
+    head_radius_m: float,
+    above_m: float,
+    R_base_tcp: np.ndarray = HEAD_DOWN,
 ) -> np.ndarray:
-    """TCP pose with the head's lowest point `above_m` above the centre of `note`'s top face,
-    leaning outwards for a mallet on `side` (sign of y; 0: straight down)."""
+    """TCP pose with the head's lowest point `above_m` above the centre of `note`'s top face;
+    `R_base_tcp` must point the mallet (tool z) down."""
     T = np.eye(4)
-    T[:3, :3] = playing_rotation(side) if side else HEAD_DOWN
+    T[:3, :3] = R_base_tcp
     T[:3, 3] = xylo.bar(note).centre_m + [0.0, 0.0, head_radius_m + above_m]
     return T
 
@@ -94,7 +100,8 @@ def strike_plan(
     """A `ToolPlan` for every tool of `embodiment` that plays `notes` (onsets on the plan clock).
 
     Tools start at their pose at `q_start` (default `home`), a tool without notes holds it, and a
-    mallet returns there (leaning outwards) between strikes when it has time (`REST_TRAVEL_S`).
+    mallet returns there between strikes when it has time (`REST_TRAVEL_S`). Mallets strike with
+    the start orientation (leaned outwards by `TILT_RAD`).
     """
     T_start = embodiment.fk(embodiment.home_q if q_start is None else q_start)
     tools = list(embodiment.config.tools)
@@ -104,15 +111,21 @@ def strike_plan(
     if not notes:
         raise ConfigError("strike_plan: no notes to play")
     f = _crossing_fraction()
-    end_s = max(n.time_s for n in notes) + (1.0 - f) * DOWN_S + UP_S + REST_TRAVEL_S + TAIL_S
+    end_s = max(n.time_s for n in notes) + (1.0 - f) * DOWN_S + UP_S + START_TRAVEL_S + TAIL_S
     tracks: list[ToolTrack] = []
     times = np.zeros(0)
     for tool in tools:
         keys = [Keyframe(0.0, T_start[tool])]
         side = float(np.sign(T_start[tool][1, 3] - xylo.pos_m[1]))
         T_rest = T_start[tool].copy()
-        T_rest[:3, :3] = playing_rotation(side)
-        for note in sorted((n for n in notes if n.tool == tool), key=lambda n: n.time_s):
+        T_rest[:3, :3] = lean(side) @ T_start[tool][:3, :3]
+        if T_rest[2, 2] > -0.9:
+            raise ConfigError(
+                f"{tool}: the mallet must point down at the start pose to play (tool z "
+                f"{np.round(T_rest[:3, 2], 2).tolist()} in the base frame)"
+            )
+        own = sorted((n for n in notes if n.tool == tool), key=lambda n: n.time_s)
+        for i, note in enumerate(own):
             t_hover = note.time_s - CONTACT_LEAD_S - f * DOWN_S
             if t_hover - keys[-1].time_s >= 2 * REST_TRAVEL_S:
                 if len(keys) > 1:  # back to rest after the previous strike
@@ -126,13 +139,16 @@ def strike_plan(
                     f"{MIN_TRAVEL_S + f * DOWN_S + UP_S:.2f} s after its previous strike, got "
                     f"{t_hover - keys[-1].time_s + f * DOWN_S + UP_S:.3f} s"
                 )
-            hover = head_pose(xylo, note.note, head_radius_m, HOVER_M, side)
+            hover = head_pose(xylo, note.note, head_radius_m, HOVER_M, T_rest[:3, :3])
             keys.append(Keyframe(t_hover, hover))
-            press = head_pose(xylo, note.note, head_radius_m, -PRESS_M, side)
+            press = head_pose(xylo, note.note, head_radius_m, -PRESS_M, T_rest[:3, :3])
             keys.append(Keyframe(t_hover + DOWN_S, press))
-            keys.append(Keyframe(t_hover + DOWN_S + UP_S, hover))
-        if len(keys) > 1:
-            keys.append(Keyframe(keys[-1].time_s + REST_TRAVEL_S, T_rest))
+            t_next = own[i + 1].time_s - CONTACT_LEAD_S - f * DOWN_S if i + 1 < len(own) else np.inf
+            if t_next - (t_hover + DOWN_S) >= UP_S + LIFT_THEN_TRAVEL_S:
+                keys.append(Keyframe(t_hover + DOWN_S + UP_S, hover))
+            # else: lift and move on to the next bar's hover in one smooth motion
+        if len(keys) > 1:  # home again after the last strike
+            keys.append(Keyframe(keys[-1].time_s + START_TRAVEL_S, T_rest))
         if keys[-1].time_s < end_s - 1e-9:
             keys.append(Keyframe(end_s, keys[-1].T_base_tcp))
         times, poses, _ = sample_keyframes(keys, fps)

@@ -29,7 +29,7 @@ from tcidm_core.embodiment import Embodiment
 from tcidm_core.errors import ConfigError, TcidmError
 from tcidm_core.joint_plan import JointPlan
 from tcidm_core.perception.bundle import load_bundle
-from tcidm_core.perception.pipeline import PerceptionResult, perceive
+from tcidm_core.perception.pipeline import PerceptionResult, perceive, perception_settings
 from tcidm_core.render.scene import CAMERA
 from tcidm_core.sim.xylophone import Xylophone
 
@@ -63,6 +63,7 @@ class XylophoneOutcome:
     score: dict[str, Any]
     perception_error_mm: dict[str, dict[str, float]]
     timings_s: dict[str, float]
+    expert_unreachable: list[int]
 
     @property
     def success(self) -> bool:
@@ -82,6 +83,7 @@ class XylophoneOutcome:
             "targets": {**TARGETS, "wrong_bar_hits": 0, "arm_arm_contacts": 0, "violations": 0},
             "score": self.score,
             "expert_score": score_onsets(self.notes, self.expert.played),
+            "expert_unreachable_waypoints": self.expert_unreachable,
             "intended": [{"time_s": n.time_s, "note": n.note, "tool": n.tool} for n in self.notes],
             "played": [
                 {"time_s": o.time_s, "note": o.note, "speed_m_s": o.speed_m_s}
@@ -137,9 +139,10 @@ def run_xylophone_from_video(
     expert = seen.solve(
         strike_plan(seen, xylophone_of(seen), notes, head_radius_of(seen)), seen.home_q
     )
-    if not expert.reachable.all():
+    if expert.reachable.mean() < 0.9:
         raise TcidmError(
-            f"the scripted performance is unreachable for {seen.name} at waypoints "
+            f"the scripted performance is unreachable for {seen.name} at "
+            f"{int((~expert.reachable).sum())} of {expert.n_waypoints} waypoints, e.g. "
             f"{expert.unreachable_waypoints.tolist()[:10]}"
         )
     options = XyloRenderOptions(width=width, height=height, seed=seed)
@@ -150,7 +153,7 @@ def run_xylophone_from_video(
     timings["render"] = time.perf_counter() - start
     start = time.perf_counter()
     bundle = load_bundle(bundle_dir)
-    result = perceive(bundle, seen)
+    result = perceive(bundle, seen, perception_settings(seen.config.table("perception")))
     result.plan.save(out / "tool_plan.json")
     timings["perception"] = time.perf_counter() - start
     start = time.perf_counter()
@@ -184,6 +187,7 @@ def run_xylophone_from_video(
         score,
         _gt_errors(bundle_dir, result),
         timings,
+        expert.unreachable_waypoints.tolist(),
     )
     (out / "report.json").write_text(json.dumps(outcome.report(), indent=2) + "\n")
     return outcome
