@@ -43,14 +43,19 @@ def _checker_material(spec: mujoco.MjSpec, name: str, rgb1: list[float], rgb2: l
     return name
 
 
+PALETTES = {
+    "left/": ([0.55, 0.08, 0.08], [0.95, 0.9, 0.75], [0.9, 0.6, 0.2]),
+    "right/": ([0.1, 0.15, 0.5], [0.9, 0.85, 0.7], [0.3, 0.75, 0.35]),
+}
+"""Head checker colours and handle tape colour per mallet: the two mallets look different, so a
+tracker cannot take one for the other when they pass close by."""
+
+
 def add_mallet(spec: mujoco.MjSpec, flange: mujoco.MjsBody, prefix: str) -> mujoco.MjsBody:
     """Add body `<prefix>mallet` with the mallet's geoms (`<prefix>mallet_*`) to the flange."""
-    head_mat = _checker_material(
-        spec, f"{prefix}mallet_head_mat", [0.1, 0.15, 0.5], [0.9, 0.85, 0.7]
-    )
-    grip_mat = _checker_material(
-        spec, f"{prefix}mallet_grip_mat", [0.15, 0.15, 0.15], [0.9, 0.6, 0.2]
-    )
+    head1, head2, tape = PALETTES.get(prefix, PALETTES["right/"])
+    head_mat = _checker_material(spec, f"{prefix}mallet_head_mat", head1, head2)
+    grip_mat = _checker_material(spec, f"{prefix}mallet_grip_mat", [0.15, 0.15, 0.15], tape)
     body = flange.add_body(name=f"{prefix}mallet")
     body.add_geom(
         name=f"{prefix}mallet_adapter",
