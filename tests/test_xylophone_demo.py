@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
@@ -9,6 +10,7 @@ import pytest
 from tcidm_core.cli import main
 from tcidm_core.demos.xylophone_chain import run_xylophone_from_video
 from tcidm_core.demos.xylophone_cli import YELLOW_KEY
+from tcidm_core.joint_plan import JointPlan
 from tcidm_core.registry import load_registry
 
 
@@ -48,3 +50,27 @@ def test_demo_rejects_a_bad_melody_file_with_exit_code_2(
     code = main(["demo", "xylophone", "--melody", str(melody), "--out", str(tmp_path / "out")])
     assert code == 2
     assert "no bar 'H9'" in capsys.readouterr().err
+
+
+def test_franka_plan_video_is_replayed_by_the_right_ur5_arm(tmp_path: Path) -> None:
+    out = tmp_path / "cross"
+    args = ["demo", "xylophone", "--plan-embodiment", "franka_mallet", "--size", "480x360"]
+    assert main([*args, "--no-video", "--out", str(out)]) == 0
+    report = json.loads((out / "report.json").read_text())
+    assert [p["note"] for p in report["played"]] == ["E5"]
+    assert report["perception"]["error_vs_render_mm"]["right_mallet"]["mean"] < 15.0
+    meta = json.loads((out / "bundle" / "meta.json").read_text())
+    assert meta["embodiment"] == "franka_mallet"
+    assert JointPlan.load(out / "joint_plan.npz").joint_names[0].startswith("left/")
+
+
+@pytest.mark.slow
+def test_two_hand_melody_from_the_plan_video_meets_the_targets(tmp_path: Path) -> None:
+    melody = Path(__file__).resolve().parents[1] / "examples" / "melodies" / "twinkle.txt"
+    assert (
+        main(["demo", "xylophone", "--melody", str(melody), "--no-video", "--out", str(tmp_path)])
+        == 0
+    )
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert report["score"]["f1"] >= 0.95 and report["score"]["median_abs_onset_error_ms"] <= 30
+    assert len(report["intended"]) >= 16

@@ -5,8 +5,8 @@ The stock Franka hand is removed from example-robot-data's `panda.urdf`; the mal
 is mounted on `panda_link8` along its z axis, with its TCP `tcp` (site and URDF link) at the head
 centre. The base sits at the world origin, the workcell frame of `ur5_dual_mallets`, so a
 `ToolPlan` perceived in its video is directly a plan in the UR5 pair's world frame. Joint limits
-come from the URDF (the Franka datasheet values, see FACTS.md); servo gains, torque ratings and
-the `ready` home posture are those of the `franka_2f85` plugin.
+come from the URDF (the Franka datasheet values, see FACTS.md); servo gains and torque ratings
+are those of the `franka_2f85` plugin.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import mujoco
+import numpy as np
 import yourdfpy
 
 from tcidm_core.arm_model import add_position_servos
@@ -30,10 +31,13 @@ from tcidm_core.urdf import (
     remove_links,
     with_frame,
 )
-from tcidm_plugins.franka_2f85.robot import ARMATURE, EFFORT_NM, HOME_Q, JOINTS, KP, STOCK_HAND
+from tcidm_plugins.franka_2f85.robot import ARMATURE, EFFORT_NM, JOINTS, KP, STOCK_HAND
 from tcidm_plugins.ur5_dual_mallets import mallet
 
 FLANGE = "panda_link8"
+HOME_Q = np.array([-0.0435, -0.5704, -0.1137, -2.6325, -0.0697, 2.064, 0.6787])
+"""The mallet pointing down, its head 0.2 m above the table at (0.36, -0.06) m, the flange turned
+like the Franka's `ready` pose (an IK solution from it): low enough for the plan camera."""
 
 
 class FrankaMallet(Embodiment):
