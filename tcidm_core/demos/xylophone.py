@@ -158,35 +158,11 @@ def strike_plan(
 
 
 def xylophone_scene(embodiment: Embodiment, xylo: Xylophone) -> mujoco.MjSpec:
-    """The embodiment at its table with the xylophone and the `front` / `side` cameras; an arm
-    base that overhangs the table edge stands on a pedestal (visual only) down to the floor."""
+    """The embodiment at its table with the xylophone and the `front` / `side` cameras."""
     spec = compose_scene(
         embodiment.robot_spec(), cameras=CAMERAS, timestep_s=embodiment.config.sim.timestep_s
     )
     add_xylophone(spec, xylo)
-    model = spec.compile()
-    data = mujoco.MjData(model)
-    mujoco.mj_kinematics(model, data)
-    table = model.geom("table")
-    half = np.asarray(table.size[:2]) - 0.08
-    for b in range(1, model.nbody):
-        name = model.body(b).name
-        xy = data.xpos[b, :2] - model.geom_pos[table.id, :2]
-        if (
-            int(model.body_parentid[b]) == 0
-            and name.endswith("base_link")
-            and np.any(abs(xy) > half)
-        ):
-            z0 = float(data.xpos[b, 2]) - 0.002  # just below the base: no z-fighting
-            spec.worldbody.add_geom(
-                name=f"{name}_pedestal",
-                type=mujoco.mjtGeom.mjGEOM_BOX,
-                size=[0.1, 0.1, 0.5 * (z0 + 0.75)],
-                pos=[*data.xpos[b, :2], 0.5 * (z0 - 0.75)],
-                rgba=[0.3, 0.32, 0.35, 1],
-                contype=0,
-                conaffinity=0,
-            )
     return spec
 
 
