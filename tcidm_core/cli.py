@@ -285,6 +285,12 @@ def cmd_train(args: argparse.Namespace) -> int:
     return train(args, _registry(args))
 
 
+def cmd_hand_demo(args: argparse.Namespace) -> int:
+    from tcidm_core.hands.commands import cmd_hand_demo as hand_demo
+
+    return hand_demo(args, _registry(args))
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from tcidm_core.bench import run_bench
 
@@ -379,10 +385,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--poses", type=int, default=500, help="retarget: held-out poses")
     p.set_defaults(func=cmd_bench)
 
-    from tcidm_core.hands.commands import add_train_parser
+    from tcidm_core.hands.commands import add_hand_demo_parser, add_train_parser
 
     add_train_parser(sub)
     sub.choices["train"].set_defaults(func=cmd_train)
+    add_hand_demo_parser(sub)
+    sub.choices["hand-demo"].set_defaults(func=cmd_hand_demo)
     return parser
 
 

@@ -56,3 +56,47 @@ def add_train_parser(sub: Any) -> None:
     p.add_argument("--epochs", type=int, default=300)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", help="weights file (default: the plugin's shipped weights)")
+
+
+def cmd_hand_demo(args: argparse.Namespace, registry: Registry) -> int:
+    from tcidm_core.cli import _size
+    from tcidm_core.demos.hand_tasks import run_hand_task
+
+    embodiment = registry.create(args.embodiment, overrides=list(args.set or []))
+    width, height = _size(args.size)
+    report = run_hand_task(
+        embodiment, args.task, Path(args.out), width, height, args.keypoints, not args.no_video
+    )
+    p = report["perception"]
+    print(f"tcidm hand-demo: {args.task} on {embodiment.name} ({width}x{height} human-hand video)")
+    print(
+        f"  perception  wrist {p['frames']} frames, {p['track_ms_per_frame']:.1f} ms/frame, "
+        f"error mean {report['wrist_err_mm']['mean']:.0f} mm; keypoints: {p['keypoint_source']}"
+        + (f" ({p['keypoint_err_mm']:.1f} mm)" if p["keypoint_err_mm"] is not None else "")
+    )
+    print(
+        f"  robot       IK unreachable {report['ik_unreachable']} waypoints, TCP tracking "
+        f"{report['tracking_err_mm_mean']:.1f} mm mean"
+    )
+    print(
+        f"  result      object moved {report['object_moved_m'] * 100:.1f} cm (needs >= "
+        f"{report['object_needed_m'] * 100:.0f} cm): {'SUCCESS' if report['success'] else 'FAILURE'}"
+    )
+    print(f"  outputs in {Path(args.out).resolve()}")
+    return 0 if report["success"] else 1
+
+
+def add_hand_demo_parser(sub: Any) -> None:
+    p = sub.add_parser(
+        "hand-demo", help="human-hand video -> wrist + keypoints -> robot hand in sim (ball, cloth)"
+    )
+    p.add_argument("--task", choices=["ball", "cloth"], default="ball")
+    p.add_argument("--embodiment", default="inspire_rh56", help="a dexterous-hand embodiment")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a config key")
+    p.add_argument("--size", default="320x240", help="plan video size WxH")
+    p.add_argument(
+        "--keypoints", choices=["auto", "mediapipe", "ground_truth"], default="auto",
+        help="auto: MediaPipe when installed (./run setup-hand), else the render's ground truth",
+    )  # fmt: skip
+    p.add_argument("--out", default="tcidm_out/hand_demo")
+    p.add_argument("--no-video", action="store_true", help="skip execution.mp4")

@@ -3,7 +3,9 @@
 Same bone lengths, MCP layout and joint axes as `human.keypoints`, so its keypoint sites
 `kp0` .. `kp20` at joint values from a `HandPoses` are exactly that model's keypoints: the
 ground truth of the rendered hand videos. Root body `wrist` (a mocap body: the script moves it)
-carries the wrist frame; a forearm capsule extends below it. Render-only (no actuators).
+carries the wrist frame; a forearm capsule extends below it. No actuators: a script sets the
+joints (`set_pose`) and the mocap pose; its geoms touch world objects, so a rendered plan can
+push a ball or drag a cloth.
 """
 
 from __future__ import annotations
@@ -31,16 +33,17 @@ def human_hand_spec(hand_length_m: float = 0.19, prefix: str = "") -> mujoco.MjS
     spec = mujoco.MjSpec()
     spec.modelname = "human_hand"
     tex = spec.add_texture(
-        name="skin", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_FLAT,
-        width=256, height=256, rgb1=SKIN_RGBA[:3], rgb2=SKIN_RGBA[:3],
-        mark=mujoco.mjtMark.mjMARK_RANDOM, markrgb=[0.55, 0.36, 0.28], random=0.03,
+        name="skin", type=mujoco.mjtTexture.mjTEXTURE_CUBE, builtin=mujoco.mjtBuiltin.mjBUILTIN_FLAT,
+        width=48, height=48, rgb1=SKIN_RGBA[:3], rgb2=SKIN_RGBA[:3],
+        mark=mujoco.mjtMark.mjMARK_RANDOM, markrgb=[0.5, 0.32, 0.24], random=0.3,
     )  # fmt: skip
-    mat = spec.add_material(name="skin", rgba=[1, 1, 1, 1], specular=0.15, shininess=0.2)
+    mat = spec.add_material(name="skin", rgba=[1, 1, 1, 1], specular=0.1, shininess=0.1)
     mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = tex.name
     wrist = spec.worldbody.add_body(name=prefix + "wrist", mocap=True)
 
     def geom(body, **kw):  # type: ignore[no-untyped-def]
-        return body.add_geom(material="skin", contype=0, conaffinity=0, **kw)
+        # Touches the world (pushes a ball, drags a cloth) but not itself.
+        return body.add_geom(material="skin", contype=2, conaffinity=1, **kw)
 
     geom(
         wrist,

@@ -1,0 +1,389 @@
+"""Human-hand demos: a rendered video of a human-like hand -> wrist + keypoints -> robot hand.
+
+Two tasks, each a scripted human motion (palm-centre TCP keyframes, finger closure):
+  * `ball`: swipe the open hand through a light ball (10 g, the balloon stand-in) on a stand;
+    the robot's ball must move;
+  * `cloth`: lower the palm onto a cloth (MuJoCo flex) lying on the table, close the fingers,
+    pull back; the robot's cloth must be displaced.
+`render_hand_bundle` writes a plan bundle (video.mp4, depth0.npy, meta.json with
+`"embodiment": "human_hand"`, ground_truth.npz); `perceive_hand` recovers the wrist TCP
+trajectory (`hand_track.track_hand_region`) and keypoints (MediaPipe when installed, else the
+bundle's ground truth, reported as such); `run_hand_task` retargets and executes in MuJoCo.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cv2
+import mujoco
+import numpy as np
+
+from tcidm_core.camera import PinholeCamera
+from tcidm_core.effector import HandState
+from tcidm_core.embodiment import Embodiment
+from tcidm_core.errors import ConfigError
+from tcidm_core.hands import human
+from tcidm_core.hands.human_mjcf import human_hand_spec, keypoint_sites, set_pose
+from tcidm_core.motion import Keyframe, sample_keyframes
+from tcidm_core.sim.replay import replay
+from tcidm_core.sim.scene import compose_scene
+from tcidm_core.tool_plan import ToolPlan
+
+TASKS = ("ball", "cloth")
+FPS = 30.0
+HAND_LENGTH_M = 0.19
+T_WRIST_TCP = np.array(
+    [[-1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.012], [0.0, 1.0, 0.0, 0.05], [0.0, 0.0, 0.0, 1.0]]
+)
+"""Palm-centre TCP of the human hand in its wrist frame (DESIGN.md section 7 convention)."""
+BALL_RADIUS_M = 0.04
+BALL_MASS_KG = 0.01
+BALL_POS = np.array([0.5, 0.0, 0.2])
+CLOTH_CENTRE = np.array([0.52, 0.0, 0.004])
+CLOTH_COUNT = 9
+CLOTH_SPACING_M = 0.025
+
+
+def _pose(R_cols: Any, p: Any) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = np.array(R_cols, dtype=np.float64).T
+    T[:3, 3] = p
+    return T
+
+
+@dataclass(frozen=True)
+class HandTask:
+    name: str
+    keyframes: tuple[Keyframe, ...]
+    camera_eye: tuple[float, float, float]
+    camera_target: tuple[float, float, float]
+    instruction: str
+
+
+def hand_task(name: str) -> HandTask:
+    if name == "ball":
+        # Palm facing +y (the swipe direction), fingers pointing down.
+        R = [[1, 0, 0], [0, 0, -1], [0, 1, 0]]
+        y = BALL_POS[1]
+        z = BALL_POS[2] + 0.02
+        keys: tuple[Keyframe, ...] = (
+            Keyframe(0.0, _pose(R, [0.5, y - 0.26, z + 0.06]), 0.05),
+            Keyframe(0.8, _pose(R, [0.5, y - 0.24, z]), 0.05),
+            Keyframe(2.6, _pose(R, [0.5, y + 0.12, z]), 0.1),
+            Keyframe(3.2, _pose(R, [0.5, y + 0.14, z + 0.04]), 0.1),
+        )
+        return HandTask("ball", keys, (0.85, -0.38, 0.42), (0.5, -0.03, 0.2), "hit the ball")
+    if name == "cloth":
+        # Fingers pointing down onto the cloth, palm facing the robot (-x): closing the fingers
+        # scrapes the cloth towards the palm, then the hand pulls it back.
+        R = [[0, 1, 0], [0, 0, -1], [-1, 0, 0]]
+        x0 = CLOTH_CENTRE[0] + 0.04
+        keys = (
+            Keyframe(0.0, _pose(R, [x0, 0.0, 0.24]), 0.0),
+            Keyframe(1.2, _pose(R, [x0, 0.0, 0.095]), 0.0),
+            Keyframe(2.0, _pose(R, [x0 - 0.01, 0.0, 0.09]), 0.9),
+            Keyframe(3.4, _pose(R, [x0 - 0.17, 0.0, 0.1]), 0.9),
+            Keyframe(3.8, _pose(R, [x0 - 0.18, 0.0, 0.14]), 0.9),
+        )
+        return HandTask("cloth", keys, (0.8, -0.5, 0.5), (0.4, 0.0, 0.05), "pull the cloth")
+    raise ConfigError(f"hand task {name!r}; valid: {list(TASKS)}")
+
+
+def scripted_motion(task: HandTask) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """times (N,), T_base_tcp (N, 4, 4) of the palm, keypoints (N, 21, 3) in the wrist frame."""
+    times, T, closure = sample_keyframes(task.keyframes, FPS)
+    c = np.repeat(closure[:, None], 5, axis=1)
+    c[:, 0] *= 0.8  # the thumb closes a little less
+    kp = human.keypoints(human.poses_from_closure(c, HAND_LENGTH_M, abduction=0.1))
+    return times, T, kp
+
+
+# ---------------------------------------------------------------------------- scene objects
+def add_task_objects(spec: mujoco.MjSpec, task: str) -> None:
+    """The ball on its stand, or the cloth on the table (both simulated); a grey-blue table top
+    (the default wood colour is close to skin, which the hand-region tracker segments)."""
+    spec.geom("table").rgba = [0.42, 0.46, 0.52, 1.0]
+    world = spec.worldbody
+    if task == "ball":
+        stand_h = BALL_POS[2] - BALL_RADIUS_M - 0.012
+        world.add_geom(
+            name="ball_stand", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.012, stand_h / 2, 0],
+            pos=[BALL_POS[0], BALL_POS[1], stand_h / 2], rgba=[0.5, 0.5, 0.55, 1],
+        )  # fmt: skip
+        for a in np.deg2rad([90.0, 210.0, 330.0]):  # a three-point cup the ball rests in
+            world.add_geom(
+                type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.008, 0, 0], rgba=[0.5, 0.5, 0.55, 1],
+                pos=[BALL_POS[0] + 0.018 * np.cos(a), BALL_POS[1] + 0.018 * np.sin(a), stand_h],
+            )  # fmt: skip
+        ball = world.add_body(name="ball", pos=BALL_POS)
+        ball.add_freejoint(name="ball_free")
+        ball.add_geom(
+            name="ball", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[BALL_RADIUS_M, 0, 0],
+            mass=BALL_MASS_KG, rgba=[0.9, 0.15, 0.2, 1], friction=[0.6, 0.005, 0.0001],
+        )  # fmt: skip
+        # Balloon-like: strong air drag on a light ball.
+        spec.option.density = 1.2
+        spec.option.viscosity = 0.0
+        return
+    if task == "cloth":
+        n, s = CLOTH_COUNT, CLOTH_SPACING_M
+        child = mujoco.MjSpec.from_string(
+            f"""<mujoco><worldbody>
+            <flexcomp name="cloth" type="grid" count="{n} {n} 1" spacing="{s} {s} {s}"
+                      radius="0.004" dim="2" mass="0.06" rgba="0.2 0.4 0.8 1">
+              <edge equality="true" damping="0.01"/>
+              <contact selfcollide="none" condim="3" friction="1.2 0.01 0.0001"/>
+            </flexcomp></worldbody></mujoco>"""
+        )
+        frame = world.add_frame(pos=CLOTH_CENTRE)
+        spec.attach(child, frame=frame, prefix="cloth/")
+        return
+    raise ConfigError(f"hand task {task!r}; valid: {list(TASKS)}")
+
+
+def object_position(model: mujoco.MjModel, data: mujoco.MjData, task: str) -> np.ndarray:
+    """Ball centre, or cloth centroid (m, world)."""
+    if task == "ball":
+        return data.xpos[model.body("ball").id].copy()
+    return data.flexvert_xpos.mean(axis=0).copy()
+
+
+# ---------------------------------------------------------------------------- plan video
+def _is_object_joint(name: str) -> bool:
+    return name == "ball_free" or name.startswith("cloth/")
+
+
+def _camera(task: HandTask, width: int, height: int) -> PinholeCamera:
+    return PinholeCamera.look_at(
+        width, height, 50.0, np.array(task.camera_eye), np.array(task.camera_target)
+    )
+
+
+def render_hand_bundle(task_name: str, out: Path, width: int = 320, height: int = 240) -> Path:
+    """Render the human hand doing `task_name` into a plan bundle folder `out`."""
+    task = hand_task(task_name)
+    times, T_tcp, kp = scripted_motion(task)
+    spec = compose_scene(human_hand_spec(HAND_LENGTH_M), cameras=())
+    add_task_objects(spec, task_name)
+    camera = _camera(task, width, height)
+    camera.add_to_spec(spec, "plan")
+    spec.visual.global_.offwidth = max(width, 640)
+    spec.visual.global_.offheight = max(height, 480)
+    spec.visual.quality.shadowsize = 2048  # software GL: smaller shadow maps, no multisampling
+    spec.visual.quality.offsamples = 0
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    renderer = mujoco.Renderer(model, height, width)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    writer = cv2.VideoWriter(
+        str(out / "video.mp4"), cv2.VideoWriter.fourcc(*"mp4v"), FPS, (width, height)
+    )
+    poses = human.poses_from_closure(
+        np.repeat(sample_keyframes(task.keyframes, FPS)[2][:, None], 5, axis=1) * [0.8, 1, 1, 1, 1],
+        HAND_LENGTH_M,
+        abduction=0.1,
+    )
+    frames_dir = out / "frames"
+    frames_dir.mkdir(exist_ok=True)
+    sites = keypoint_sites(model)
+    hand_joints = [j for j in range(model.njnt) if not _is_object_joint(model.joint(j).name)]
+    hand_dofs = np.array([model.jnt_dofadr[j] for j in hand_joints], dtype=int)
+    T_tcp_wrist = np.linalg.inv(T_WRIST_TCP)
+    T_w = T_tcp @ T_tcp_wrist
+    n_sub = int(round(1.0 / FPS / model.opt.timestep))
+    kp_base = np.empty_like(kp)
+    for k in range(times.shape[0]):
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, np.ascontiguousarray(T_w[k, :3, :3]).reshape(-1))
+        data.mocap_quat[0] = quat
+        # The hand is scripted (mocap wrist, joints set); the objects are simulated.
+        for i in range(n_sub if k > 0 else 1):
+            a = (i + 1) / n_sub if k > 0 else 1.0
+            prev = T_w[max(k - 1, 0), :3, 3]
+            data.mocap_pos[0] = (1 - a) * prev + a * T_w[k, :3, 3]
+            set_pose(model, data, poses, k)
+            data.qvel[hand_dofs] = 0.0
+            if k > 0:
+                mujoco.mj_step(model, data)
+        set_pose(model, data, poses, k)
+        mujoco.mj_forward(model, data)
+        kp_base[k] = data.site_xpos[sites]
+        renderer.update_scene(data, camera="plan")
+        bgr = cv2.cvtColor(renderer.render(), cv2.COLOR_RGB2BGR)
+        writer.write(bgr)
+        cv2.imwrite(str(frames_dir / f"{k:06d}.png"), bgr)
+        if k == 0:
+            renderer.enable_depth_rendering()
+            renderer.update_scene(data, camera="plan")
+            np.save(out / "depth0.npy", renderer.render().astype(np.float32))
+            renderer.disable_depth_rendering()
+    writer.release()
+    renderer.close()
+    meta = {
+        "instruction": task.instruction,
+        "fps": FPS,
+        "camera": {"width": width, "height": height, "K": camera.K.tolist(),
+                   "T_base_camera": camera.T_base_camera.tolist()},
+        "embodiment": "human_hand",
+        "handedness": "right",
+        "T_base_tcp0": {"hand": T_tcp[0].tolist()},
+        "effector0": {"hand": {"type": "hand"}},
+    }  # fmt: skip
+    (out / "meta.json").write_text(json.dumps(meta, indent=1) + "\n")
+    np.savez_compressed(
+        out / "ground_truth.npz",
+        times=times,
+        T_base_tcp=T_tcp,
+        keypoints=kp,
+        keypoints_base=kp_base,
+    )
+    return out
+
+
+# ---------------------------------------------------------------------------- perception
+def _read_video(path: Path) -> np.ndarray:
+    cap = cv2.VideoCapture(str(path))
+    frames = []
+    while True:
+        ok, bgr = cap.read()
+        if not ok:
+            break
+        frames.append(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
+    cap.release()
+    return np.array(frames)
+
+
+def perceive_hand(bundle: Path, keypoints: str = "auto") -> tuple[ToolPlan, dict[str, Any]]:
+    """Bundle -> ToolPlan with one tool `hand` (palm TCP trajectory + HandState).
+
+    `keypoints`: "mediapipe", "ground_truth", or "auto" (MediaPipe when installed).
+    """
+    from tcidm_core.perception.hand_track import track_hand_region
+
+    bundle = Path(bundle)
+    meta = json.loads((bundle / "meta.json").read_text())
+    frames = _read_video(bundle / "video.mp4")
+    depth0 = np.load(bundle / "depth0.npy")
+    cam = meta["camera"]
+    camera = PinholeCamera(
+        cam["width"], cam["height"], np.array(cam["K"]), np.array(cam["T_base_camera"])
+    )
+    handedness = meta.get("handedness", "right")
+    T0 = np.array(meta["T_base_tcp0"]["hand"])
+    start = time.perf_counter()
+    track = track_hand_region(frames, depth0, camera, T0)
+    track_ms = (time.perf_counter() - start) / len(frames) * 1e3
+    source = keypoints
+    if keypoints == "auto":
+        try:
+            import mediapipe  # noqa: F401
+
+            from tcidm_core.perception.hand_landmarker import default_task_path
+
+            source = "mediapipe" if default_task_path().is_file() else "ground_truth"
+        except ImportError:
+            source = "ground_truth"
+    with np.load(bundle / "ground_truth.npz") as gt:
+        kp_gt = gt["keypoints"]
+    kp_err_mm = None
+    detected = len(frames)
+    if source == "mediapipe":
+        kp, detected = _mediapipe_keypoints(frames, handedness)
+        kp_err_mm = float(np.linalg.norm(kp - kp_gt, axis=-1).mean() * 1e3)
+    elif source == "ground_truth":
+        kp = kp_gt
+    else:
+        raise ConfigError(f"keypoints: {keypoints!r}; valid: ['auto', 'mediapipe', 'ground_truth']")
+    n = len(frames)
+    times = np.arange(n) / float(meta["fps"])
+    plan = ToolPlan.single("hand", times, track.T_base_tcp, HandState(kp, handedness), meta["fps"])
+    report = {
+        "frames": n,
+        "track_ms_per_frame": track_ms,
+        "tracked_points_min": int(track.n_points.min()),
+        "keypoint_source": source,
+        "keypoint_frames_detected": int(detected),
+        "keypoint_err_mm": kp_err_mm,
+    }
+    return plan, report
+
+
+def _mediapipe_keypoints(frames: np.ndarray, handedness: str) -> tuple[np.ndarray, int]:
+    """Per-frame wrist-frame keypoints; undetected frames hold the last detection."""
+    from tcidm_core.perception.hand_landmarker import HandLandmarker, keypoints_in_wrist_frame
+
+    landmarker = HandLandmarker()
+    out = np.zeros((len(frames), 21, 3))
+    last: np.ndarray | None = None
+    detected = 0
+    try:
+        for k, rgb in enumerate(frames):
+            det = landmarker.detect(rgb)
+            if det is not None:
+                last = keypoints_in_wrist_frame(det.world_m, handedness)
+                detected += 1
+            if last is not None:
+                out[k] = last
+    finally:
+        landmarker.close()
+    first = next((k for k in range(len(frames)) if np.any(out[k])), None)
+    if first is not None:
+        out[:first] = out[first]
+    return out, detected
+
+
+# ---------------------------------------------------------------------------- execution
+def run_hand_task(
+    embodiment: Embodiment,
+    task_name: str,
+    out: Path,
+    width: int = 320,
+    height: int = 240,
+    keypoints: str = "auto",
+    video: bool = False,
+) -> dict[str, Any]:
+    """Render, perceive, retarget, execute; the report says whether the object moved."""
+    out = Path(out)
+    bundle = render_hand_bundle(task_name, out / "bundle", width, height)
+    plan, perception = perceive_hand(bundle, keypoints)
+    with np.load(bundle / "ground_truth.npz") as gt:
+        T_gt = gt["T_base_tcp"]
+    wrist_err = np.linalg.norm(plan.tools[0].T_base_tcp[:, :3, 3] - T_gt[:, :3, 3], axis=1)
+    joint_plan = embodiment.solve(plan)
+    spec = compose_scene(embodiment.robot_spec(), timestep_s=embodiment.config.sim.timestep_s)
+    add_task_objects(spec, task_name)
+    positions: list[np.ndarray] = []
+
+    def observe(model: mujoco.MjModel, data: mujoco.MjData, k: int) -> None:
+        positions.append(object_position(model, data, task_name))
+
+    result = replay(
+        embodiment, joint_plan, spec=spec, observers=[observe],
+        video_path=out / "execution.mp4" if video else None, hold_s=0.8,
+    )  # fmt: skip
+    pos = np.array(positions)
+    moved = float(np.linalg.norm(pos[-1] - pos[0]))
+    need = 0.05 if task_name == "ball" else 0.03
+    report = {
+        "task": task_name,
+        "embodiment": embodiment.name,
+        "perception": perception,
+        "wrist_err_mm": {
+            "mean": float(wrist_err.mean() * 1e3),
+            "max": float(wrist_err.max() * 1e3),
+        },
+        "ik_unreachable": int((~joint_plan.reachable).sum()),
+        "tracking_err_mm_mean": float(result.pos_err_m.mean() * 1e3),
+        "object_moved_m": moved,
+        "object_needed_m": need,
+        "success": moved >= need,
+    }
+    (out / "report.json").write_text(json.dumps(report, indent=2) + "\n")
+    return report

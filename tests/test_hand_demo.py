@@ -1,0 +1,40 @@
+"""Human-hand video -> wrist trajectory + keypoints -> robot hand in MuJoCo (the ball task)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tcidm_core.demos.hand_tasks import render_hand_bundle, run_hand_task
+from tcidm_core.errors import ConfigError
+from tcidm_core.hands import human
+from tcidm_core.perception.hand_track import skin_mask
+from tcidm_core.registry import load_registry
+
+
+def test_ball_hit_demo_moves_the_ball_from_a_small_human_hand_video(tmp_path: Path) -> None:
+    robot = load_registry().create("inspire_rh56")
+    report = run_hand_task(robot, "ball", tmp_path, 320, 240, keypoints="ground_truth")
+    assert report["perception"]["frames"] > 60
+    assert report["wrist_err_mm"]["mean"] < 80.0
+    assert report["object_moved_m"] >= 0.05 and report["success"]
+    assert (tmp_path / "report.json").is_file() and (tmp_path / "bundle" / "video.mp4").is_file()
+
+
+def test_rendered_hand_is_skin_segmented_and_its_keypoints_are_the_models(tmp_path: Path) -> None:
+    bundle = render_hand_bundle("ball", tmp_path / "b", 160, 120)
+    gt = np.load(bundle / "ground_truth.npz")
+    assert gt["keypoints"].shape[1:] == (21, 3)
+    # The base-frame keypoint sites of the MJCF hand, in its wrist frame, are the model's.
+    T = human.wrist_frame(gt["keypoints_base"][0])
+    local = (gt["keypoints_base"][0] - T[:3, 3]) @ T[:3, :3]
+    np.testing.assert_allclose(local, gt["keypoints"][0], atol=1e-6)
+    import cv2
+
+    rgb = cv2.cvtColor(cv2.imread(str(bundle / "frames" / "000000.png")), cv2.COLOR_BGR2RGB)
+    mask = skin_mask(rgb)
+    assert 0.005 < (mask > 0).mean() < 0.3  # the hand, not the table
+    with pytest.raises(ConfigError, match=r"valid: \['ball', 'cloth'\]"):
+        render_hand_bundle("juggle", tmp_path / "c", 160, 120)
