@@ -124,3 +124,25 @@ def test_keypoints_in_wrist_frame_undo_any_rigid_motion() -> None:
     np.testing.assert_allclose(got, (expected - T[:3, 3]) @ T[:3, :3], atol=1e-9)
     with pytest.raises(ShapeError, match=r"\(21, 3\)"):
         hand_landmarker.keypoints_in_wrist_frame(kp[:20], "right")
+
+
+def test_mediapipe_finds_the_rendered_hand_and_the_robot_hand_closes_when_it_closes(
+    tmp_path: Path,
+) -> None:
+    """Only with the optional `hand` extra (`./run setup-hand`); skipped cleanly without it."""
+    pytest.importorskip("mediapipe")
+    if not hand_landmarker.default_task_path().is_file():
+        pytest.skip("no hand landmarker .task file (run ./run setup-hand)")
+    from tcidm_core.demos.hand_tasks import perceive_hand, render_hand_bundle
+    from tcidm_core.registry import load_registry
+
+    bundle = render_hand_bundle("cloth", tmp_path / "b", 320, 240)
+    plan, report = perceive_hand(bundle, "mediapipe")
+    assert report["keypoint_source"] == "mediapipe"
+    assert report["keypoint_frames_detected"] >= 0.4 * report["frames"]
+    assert report["keypoint_err_mm"] < 60.0
+    robot = load_registry().create("brainco_revo2", overrides=["mount.base=float"])
+    closure = robot.hand.closure_from_ctrl(robot.retargeter(plan.tools[0].effector.keypoints))
+    n = len(closure)
+    # The human hand is open for the first third of the clip and closed for the last third.
+    assert closure[-n // 3 :].mean() > closure[: n // 4].mean() + 0.15
