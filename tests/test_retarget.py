@@ -137,3 +137,11 @@ def test_training_is_seeded_writes_safetensors_and_a_loss_plot(tmp_path: Path) -
         LearnedRetargeter(emb.hand, tmp_path / "bad.safetensors")
     with pytest.raises(CheckpointError, match="tcidm train retargeter --hand brainco_revo2"):
         LearnedRetargeter(emb.hand, tmp_path / "missing.safetensors")
+
+
+def test_cli_rejects_a_non_hand_embodiment_for_training(capsys: pytest.CaptureFixture[str]) -> None:
+    from tcidm_core.cli import main
+
+    assert main(["train", "retargeter", "--hand", "franka_2f85"]) == 2
+    err = capsys.readouterr().err
+    assert "franka_2f85" in err and "valid: ['brainco_revo2', 'inspire_rh56']" in err

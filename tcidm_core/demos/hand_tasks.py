@@ -85,12 +85,12 @@ def hand_task(name: str) -> HandTask:
         x0 = CLOTH_CENTRE[0] + 0.04
         keys = (
             Keyframe(0.0, _pose(R, [x0, 0.0, 0.24]), 0.0),
-            Keyframe(1.2, _pose(R, [x0, 0.0, 0.095]), 0.0),
-            Keyframe(2.0, _pose(R, [x0 - 0.01, 0.0, 0.09]), 0.9),
-            Keyframe(3.4, _pose(R, [x0 - 0.17, 0.0, 0.1]), 0.9),
-            Keyframe(3.8, _pose(R, [x0 - 0.18, 0.0, 0.14]), 0.9),
+            Keyframe(1.2, _pose(R, [x0, 0.0, 0.088]), 0.0),
+            Keyframe(2.0, _pose(R, [x0 - 0.01, 0.0, 0.085]), 0.9),
+            Keyframe(3.4, _pose(R, [x0 - 0.19, 0.0, 0.09]), 0.9),
+            Keyframe(3.8, _pose(R, [x0 - 0.2, 0.0, 0.13]), 0.9),
         )
-        return HandTask("cloth", keys, (0.8, -0.5, 0.5), (0.4, 0.0, 0.05), "pull the cloth")
+        return HandTask("cloth", keys, (0.95, -0.38, 0.36), (0.45, 0.0, 0.1), "pull the cloth")
     raise ConfigError(f"hand task {name!r}; valid: {list(TASKS)}")
 
 

@@ -93,7 +93,7 @@ def add_hand_demo_parser(sub: Any) -> None:
     p.add_argument("--task", choices=["ball", "cloth"], default="ball")
     p.add_argument("--embodiment", default="inspire_rh56", help="a dexterous-hand embodiment")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a config key")
-    p.add_argument("--size", default="320x240", help="plan video size WxH")
+    p.add_argument("--size", default="640x480", help="plan video size WxH")
     p.add_argument(
         "--keypoints", choices=["auto", "mediapipe", "ground_truth"], default="auto",
         help="auto: MediaPipe when installed (./run setup-hand), else the render's ground truth",

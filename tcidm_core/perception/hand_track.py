@@ -57,6 +57,7 @@ def track_hand_region(
     max_step_m: float = 0.04,
     max_step_rad: float = 0.3,
     median_half_window: int = 3,
+    max_depth_spread_m: float = 0.01,
 ) -> HandTrack:
     """(N, H, W, 3) RGB frames -> palm TCP poses (N, 4, 4) in the base frame."""
     n = len(frames)
@@ -77,7 +78,12 @@ def track_hand_region(
     uv0 = pts.reshape(-1, 2)
     z = depth0_m[np.clip(np.rint(uv0[:, 1]).astype(int), 0, depth0_m.shape[0] - 1),
                  np.clip(np.rint(uv0[:, 0]).astype(int), 0, depth0_m.shape[1] - 1)]  # fmt: skip
-    keep = z > 0
+    # Drop seeds on depth edges: their frame-0 depth may belong to the background.
+    kernel = np.ones((5, 5), np.uint8)
+    spread = cv2.dilate(depth0_m, kernel) - cv2.erode(depth0_m, kernel)
+    iy = np.clip(np.rint(uv0[:, 1]).astype(int), 0, depth0_m.shape[0] - 1)
+    ix = np.clip(np.rint(uv0[:, 0]).astype(int), 0, depth0_m.shape[1] - 1)
+    keep = (z > 0) & (spread[iy, ix] < max_depth_spread_m)
     uv0, anchors = uv0[keep], camera.backproject(uv0[keep], z[keep])
     K = camera.K
     T = np.tile(np.eye(4), (n, 1, 1))
