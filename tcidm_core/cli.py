@@ -83,7 +83,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     q0 = embodiment.check_q(json.loads(args.q0), "--q0") if args.q0 else None
     out = Path(args.out)
     with staged_output(out) as stage:
-        if is_bundle(source):
+        from tcidm_core.perception.hand_pipeline import is_hand_bundle, run_hand_bundle
+
+        if is_bundle(source) and is_hand_bundle(source):
+            joint_plan, perception = run_hand_bundle(source, embodiment, stage)
+            report = {**_ik_report(embodiment.name, joint_plan), **perception}
+        elif is_bundle(source):
             settings = perception_settings(embodiment.config.table("perception"))
             result, joint_plan, perception = run_bundle(
                 source, registry, embodiment, stage, settings

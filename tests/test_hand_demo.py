@@ -23,7 +23,9 @@ def test_ball_hit_demo_moves_the_ball_from_a_small_human_hand_video(tmp_path: Pa
     assert (tmp_path / "report.json").is_file() and (tmp_path / "bundle" / "video.mp4").is_file()
 
 
-def test_rendered_hand_is_skin_segmented_and_its_keypoints_are_the_models(tmp_path: Path) -> None:
+def test_rendered_hand_is_skin_segmented_and_tcidm_run_retargets_it(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     bundle = render_hand_bundle("ball", tmp_path / "b", 160, 120)
     gt = np.load(bundle / "ground_truth.npz")
     assert gt["keypoints"].shape[1:] == (21, 3)
@@ -36,5 +38,20 @@ def test_rendered_hand_is_skin_segmented_and_its_keypoints_are_the_models(tmp_pa
     rgb = cv2.cvtColor(cv2.imread(str(bundle / "frames" / "000000.png")), cv2.COLOR_BGR2RGB)
     mask = skin_mask(rgb)
     assert 0.005 < (mask > 0).mean() < 0.3  # the hand, not the table
+    # `tcidm run` recognises a human-hand bundle (keypoints from its ground truth here).
+    from tcidm_core.cli import main
+    from tcidm_core.tool_plan import ToolPlan
+
+    monkeypatch.setenv("TCIDM_HAND_TASK", str(tmp_path / "no.task"))
+    out = tmp_path / "run"
+    args = ["run", str(bundle), "--embodiment", "brainco_revo2", "--set", "mount.base=float"]
+    assert main([*args, "--out", str(out)]) == 0
+    plan = ToolPlan.load(out / "tool_plan.json")
+    assert plan.tools[0].effector.type == "hand" and plan.n_frames == len(gt["times"])
+    with np.load(out / "joint_plan.npz") as jp:
+        assert list(jp["actuator_names"]) == [
+            "hand/thumb_flex", "hand/thumb_rotation", "hand/index", "hand/middle", "hand/ring",
+            "hand/pinky",
+        ]  # fmt: skip
     with pytest.raises(ConfigError, match=r"valid: \['ball', 'cloth'\]"):
         render_hand_bundle("juggle", tmp_path / "c", 160, 120)

@@ -6,15 +6,14 @@ Two tasks, each a scripted human motion (palm-centre TCP keyframes, finger closu
   * `cloth`: lower the palm onto a cloth (MuJoCo flex) lying on the table, close the fingers,
     pull back; the robot's cloth must be displaced.
 `render_hand_bundle` writes a plan bundle (video.mp4, depth0.npy, meta.json with
-`"embodiment": "human_hand"`, ground_truth.npz); `perceive_hand` recovers the wrist TCP
-trajectory (`hand_track.track_hand_region`) and keypoints (MediaPipe when installed, else the
-bundle's ground truth, reported as such); `run_hand_task` retargets and executes in MuJoCo.
+`"embodiment": "human_hand"`, ground_truth.npz); `perception.hand_pipeline.perceive_hand`
+recovers the wrist TCP trajectory and keypoints (MediaPipe when installed, else the bundle's
+ground truth, reported as such); `run_hand_task` retargets and executes in MuJoCo.
 """
 
 from __future__ import annotations
 
 import json
-import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -24,23 +23,19 @@ import mujoco
 import numpy as np
 
 from tcidm_core.camera import PinholeCamera
-from tcidm_core.effector import HandState
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.errors import ConfigError
 from tcidm_core.hands import human
 from tcidm_core.hands.human_mjcf import human_hand_spec, keypoint_sites, set_pose
 from tcidm_core.motion import Keyframe, sample_keyframes
+from tcidm_core.perception.hand_pipeline import perceive_hand
 from tcidm_core.sim.replay import replay
 from tcidm_core.sim.scene import compose_scene
-from tcidm_core.tool_plan import ToolPlan
 
 TASKS = ("ball", "cloth")
 FPS = 30.0
 HAND_LENGTH_M = 0.19
-T_WRIST_TCP = np.array(
-    [[-1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.012], [0.0, 1.0, 0.0, 0.05], [0.0, 0.0, 0.0, 1.0]]
-)
-"""Palm-centre TCP of the human hand in its wrist frame (DESIGN.md section 7 convention)."""
+T_WRIST_TCP = human.T_WRIST_TCP
 BALL_RADIUS_M = 0.04
 BALL_MASS_KG = 0.01
 BALL_POS = np.array([0.5, 0.0, 0.2])
@@ -245,98 +240,6 @@ def render_hand_bundle(task_name: str, out: Path, width: int = 320, height: int 
         keypoints_base=kp_base,
     )
     return out
-
-
-# ---------------------------------------------------------------------------- perception
-def _read_video(path: Path) -> np.ndarray:
-    cap = cv2.VideoCapture(str(path))
-    frames = []
-    while True:
-        ok, bgr = cap.read()
-        if not ok:
-            break
-        frames.append(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
-    cap.release()
-    return np.array(frames)
-
-
-def perceive_hand(bundle: Path, keypoints: str = "auto") -> tuple[ToolPlan, dict[str, Any]]:
-    """Bundle -> ToolPlan with one tool `hand` (palm TCP trajectory + HandState).
-
-    `keypoints`: "mediapipe", "ground_truth", or "auto" (MediaPipe when installed).
-    """
-    from tcidm_core.perception.hand_track import track_hand_region
-
-    bundle = Path(bundle)
-    meta = json.loads((bundle / "meta.json").read_text())
-    frames = _read_video(bundle / "video.mp4")
-    depth0 = np.load(bundle / "depth0.npy")
-    cam = meta["camera"]
-    camera = PinholeCamera(
-        cam["width"], cam["height"], np.array(cam["K"]), np.array(cam["T_base_camera"])
-    )
-    handedness = meta.get("handedness", "right")
-    T0 = np.array(meta["T_base_tcp0"]["hand"])
-    start = time.perf_counter()
-    track = track_hand_region(frames, depth0, camera, T0)
-    track_ms = (time.perf_counter() - start) / len(frames) * 1e3
-    source = keypoints
-    if keypoints == "auto":
-        try:
-            import mediapipe  # noqa: F401
-
-            from tcidm_core.perception.hand_landmarker import default_task_path
-
-            source = "mediapipe" if default_task_path().is_file() else "ground_truth"
-        except ImportError:
-            source = "ground_truth"
-    with np.load(bundle / "ground_truth.npz") as gt:
-        kp_gt = gt["keypoints"]
-    kp_err_mm = None
-    detected = len(frames)
-    if source == "mediapipe":
-        kp, detected = _mediapipe_keypoints(frames, handedness)
-        kp_err_mm = float(np.linalg.norm(kp - kp_gt, axis=-1).mean() * 1e3)
-    elif source == "ground_truth":
-        kp = kp_gt
-    else:
-        raise ConfigError(f"keypoints: {keypoints!r}; valid: ['auto', 'mediapipe', 'ground_truth']")
-    n = len(frames)
-    times = np.arange(n) / float(meta["fps"])
-    plan = ToolPlan.single("hand", times, track.T_base_tcp, HandState(kp, handedness), meta["fps"])
-    report = {
-        "frames": n,
-        "track_ms_per_frame": track_ms,
-        "tracked_points_min": int(track.n_points.min()),
-        "keypoint_source": source,
-        "keypoint_frames_detected": int(detected),
-        "keypoint_err_mm": kp_err_mm,
-    }
-    return plan, report
-
-
-def _mediapipe_keypoints(frames: np.ndarray, handedness: str) -> tuple[np.ndarray, int]:
-    """Per-frame wrist-frame keypoints; undetected frames hold the last detection."""
-    from tcidm_core.perception.hand_landmarker import HandLandmarker, keypoints_in_wrist_frame
-
-    landmarker = HandLandmarker()
-    out = np.zeros((len(frames), 21, 3))
-    last: np.ndarray | None = None
-    detected = 0
-    try:
-        for k, rgb in enumerate(frames):
-            det = landmarker.detect(rgb)
-            if det is not None:
-                last = keypoints_in_wrist_frame(det.world_m, handedness)
-                detected += 1
-            if last is not None:
-                out[k] = last
-    finally:
-        landmarker.close()
-    first = next((k for k in range(len(frames)) if np.any(out[k])), None)
-    if first is not None:
-        out[:first] = out[first]
-    return out, detected
 
 
 # ---------------------------------------------------------------------------- execution

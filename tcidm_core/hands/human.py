@@ -53,6 +53,12 @@ THUMB_CMC = np.array([-0.12, 0.03, 0.13])
 THUMB_SPLAY = np.deg2rad(55.0)
 """Angle of the resting thumb metacarpal from +z towards -x."""
 
+T_WRIST_TCP = np.array(
+    [[-1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.012], [0.0, 1.0, 0.0, 0.05], [0.0, 0.0, 0.0, 1.0]]
+)
+"""Palm-centre TCP in the wrist frame (DESIGN.md section 7: +z palm normal, +y towards the
+fingers), for a 0.19 m hand; the robot hands' `tcp` sites follow the same convention."""
+
 HAND_LENGTH_M = (0.17, 0.205)
 MCP_FLEX = (np.deg2rad(-10.0), np.deg2rad(90.0))
 PIP_FLEX = (0.0, np.deg2rad(100.0))

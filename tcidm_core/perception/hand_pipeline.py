@@ -1,0 +1,169 @@
+"""Human-hand plan bundle -> `ToolPlan` with one tool `hand` (palm TCP + `HandState`).
+
+The wrist trajectory comes from the hand-region tracker (`hand_track`); the 21 keypoints per
+frame from MediaPipe (the optional `hand` extra) or, for rendered bundles, from their
+`ground_truth.npz` (reported as such). The frame-0 palm pose is `meta.json`'s `T_base_tcp0.hand`
+when given, else MediaPipe's frame-0 landmarks lifted with the metric depth (DESIGN.md section 2:
+a human-hand video has no proprioception).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from tcidm_core.camera import PinholeCamera
+from tcidm_core.effector import HandState
+from tcidm_core.errors import BundleError, ConfigError, MissingDependencyError, ToolNotVisibleError
+from tcidm_core.hands import human
+from tcidm_core.perception.hand_track import track_hand_region
+from tcidm_core.tool_plan import ToolPlan
+
+KEYPOINT_SOURCES = ("auto", "mediapipe", "ground_truth")
+
+
+def read_video(path: Path) -> np.ndarray:
+    """(N, H, W, 3) RGB frames of a video file."""
+    cap = cv2.VideoCapture(str(path))
+    frames = []
+    while True:
+        ok, bgr = cap.read()
+        if not ok:
+            break
+        frames.append(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
+    cap.release()
+    if not frames:
+        raise BundleError(f"{path}: no readable frames")
+    return np.array(frames)
+
+
+def mediapipe_available() -> bool:
+    try:
+        import mediapipe  # noqa: F401
+    except ImportError:
+        return False
+    from tcidm_core.perception.hand_landmarker import default_task_path
+
+    return default_task_path().is_file()
+
+
+def tcp0_from_landmarks(
+    image_px: np.ndarray, depth0_m: np.ndarray, camera: PinholeCamera, handedness: str
+) -> np.ndarray:
+    """Frame-0 palm TCP (4x4, base) from 21 landmark pixels and the metric depth map."""
+    ij = np.clip(np.rint(image_px).astype(int), 0, [depth0_m.shape[1] - 1, depth0_m.shape[0] - 1])
+    z = depth0_m[ij[:, 1], ij[:, 0]]
+    if np.count_nonzero(z > 0) < 21:
+        raise ToolNotVisibleError("frame 0: hand landmarks without valid depth")
+    kp_base = camera.to_base(camera.backproject(image_px, z))
+    return human.wrist_frame(kp_base, handedness) @ human.T_WRIST_TCP
+
+
+def perceive_hand(bundle: Path, keypoints: str = "auto") -> tuple[ToolPlan, dict[str, Any]]:
+    """Bundle -> ToolPlan with one tool `hand`; `keypoints` in `KEYPOINT_SOURCES` ("auto":
+    MediaPipe when installed with its `.task` file, else the bundle's ground truth)."""
+    if keypoints not in KEYPOINT_SOURCES:
+        raise ConfigError(f"keypoints: {keypoints!r}; valid: {list(KEYPOINT_SOURCES)}")
+    bundle = Path(bundle)
+    meta = json.loads((bundle / "meta.json").read_text())
+    frames = read_video(bundle / "video.mp4")
+    depth0 = np.load(bundle / "depth0.npy")
+    cam = meta["camera"]
+    camera = PinholeCamera(
+        cam["width"], cam["height"], np.array(cam["K"]), np.array(cam["T_base_camera"])
+    )
+    handedness = meta.get("handedness", "right")
+    gt_path = bundle / "ground_truth.npz"
+    source = keypoints
+    if source == "auto":
+        source = "mediapipe" if mediapipe_available() or not gt_path.is_file() else "ground_truth"
+    kp_gt = None
+    if gt_path.is_file():
+        with np.load(gt_path) as gt:
+            kp_gt = gt["keypoints"]
+    detected = len(frames)
+    first_px = None
+    if source == "mediapipe":
+        kp, detected, first_px = _mediapipe_keypoints(frames, handedness)
+    elif kp_gt is None:
+        raise MissingDependencyError(
+            f"{bundle}: no ground_truth.npz and no hand keypoint detector; install the MediaPipe "
+            "hand landmarker with ./run setup-hand"
+        )
+    else:
+        kp = kp_gt
+    tcp0 = meta.get("T_base_tcp0", {}).get("hand")
+    if tcp0 is not None:
+        T0 = np.array(tcp0, dtype=np.float64)
+    elif first_px is not None:
+        T0 = tcp0_from_landmarks(first_px, depth0, camera, handedness)
+    else:
+        raise BundleError(f"{bundle}: meta.json lacks T_base_tcp0.hand and no landmarks at frame 0")
+    start = time.perf_counter()
+    track = track_hand_region(frames, depth0, camera, T0)
+    track_ms = (time.perf_counter() - start) / len(frames) * 1e3
+    times = np.arange(len(frames)) / float(meta["fps"])
+    plan = ToolPlan.single("hand", times, track.T_base_tcp, HandState(kp, handedness), meta["fps"])
+    kp_err = None
+    if source == "mediapipe" and kp_gt is not None:
+        kp_err = float(np.linalg.norm(kp - kp_gt, axis=-1).mean() * 1e3)
+    report = {
+        "frames": len(frames),
+        "track_ms_per_frame": track_ms,
+        "tracked_points_min": int(track.n_points.min()),
+        "keypoint_source": source,
+        "keypoint_frames_detected": int(detected),
+        "keypoint_err_mm": kp_err,
+    }
+    return plan, report
+
+
+def _mediapipe_keypoints(
+    frames: np.ndarray, handedness: str
+) -> tuple[np.ndarray, int, np.ndarray | None]:
+    """Per-frame wrist-frame keypoints (undetected frames hold the nearest earlier detection),
+    the number of frames with a detection, and the frame-0 landmark pixels (None if missed)."""
+    from tcidm_core.perception.hand_landmarker import HandLandmarker, keypoints_in_wrist_frame
+
+    landmarker = HandLandmarker()
+    out = np.zeros((len(frames), 21, 3))
+    seen = np.zeros(len(frames), dtype=bool)
+    first_px = None
+    try:
+        for k, rgb in enumerate(frames):
+            det = landmarker.detect(rgb)
+            if det is not None:
+                out[k] = keypoints_in_wrist_frame(det.world_m, handedness)
+                seen[k] = True
+                if k == 0:
+                    first_px = det.image_px
+    finally:
+        landmarker.close()
+    if not seen.any():
+        raise ToolNotVisibleError("MediaPipe found no hand in any frame")
+    idx = np.maximum.accumulate(np.where(seen, np.arange(len(frames)), -1))
+    idx[idx < 0] = int(np.flatnonzero(seen)[0])
+    return out[idx], int(seen.sum()), first_px
+
+
+def is_hand_bundle(folder: Path) -> bool:
+    """A plan bundle of a human hand (`meta.json` embodiment `human_hand`)."""
+    meta = Path(folder) / "meta.json"
+    return meta.is_file() and json.loads(meta.read_text()).get("embodiment") == "human_hand"
+
+
+def run_hand_bundle(folder: Path, embodiment: Any, stage: Path) -> tuple[Any, dict[str, Any]]:
+    """`tcidm run` on a human-hand bundle: perceive, retarget + IK, write the plans."""
+    plan, report = perceive_hand(Path(folder))
+    joint_plan = embodiment.solve(plan)
+    plan.save(stage / "tool_plan.json")
+    joint_plan.save(stage / "joint_plan.npz")
+    report = {**report, "ms_per_frame": report["track_ms_per_frame"], "warnings": []}
+    if report["keypoint_source"] == "ground_truth":
+        report["warnings"].append("hand keypoints from the bundle's ground truth (no MediaPipe)")
+    return joint_plan, {"perception": report}
