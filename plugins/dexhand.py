@@ -93,7 +93,7 @@ class DexHandEmbodiment(Embodiment):
     @cached_property
     def T_flange_mount(self) -> np.ndarray:
         mount = self.config.table("mount")
-        yaw = np.deg2rad(float(mount.get("yaw_deg", 0.0)))
+        yaw = np.deg2rad(float(mount.get("yaw_deg", -90.0)))
         T = np.eye(4)
         T[:3, :3] = [[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]]
         T[2, 3] = float(mount.get("offset_m", 0.0))

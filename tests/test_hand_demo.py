@@ -55,3 +55,15 @@ def test_rendered_hand_is_skin_segmented_and_tcidm_run_retargets_it(
         ]  # fmt: skip
     with pytest.raises(ConfigError, match=r"valid: \['ball', 'cloth'\]"):
         render_hand_bundle("juggle", tmp_path / "c", 160, 120)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("hand", ["inspire_rh56", "brainco_revo2"])
+def test_cloth_pull_demo_displaces_the_cloth_from_a_640x480_video(
+    hand: str, tmp_path: Path
+) -> None:
+    robot = load_registry().create(hand)
+    report = run_hand_task(robot, "cloth", tmp_path, 640, 480, keypoints="ground_truth")
+    assert report["wrist_err_mm"]["mean"] < 30.0
+    assert report["ik_unreachable"] <= 3
+    assert report["object_moved_m"] >= 0.03 and report["success"]

@@ -31,6 +31,7 @@ from tcidm_core.motion import Keyframe, sample_keyframes
 from tcidm_core.perception.hand_pipeline import perceive_hand
 from tcidm_core.sim.replay import replay
 from tcidm_core.sim.scene import compose_scene
+from tcidm_core.tool_plan import ToolPlan
 
 TASKS = ("ball", "cloth")
 FPS = 30.0
@@ -243,6 +244,17 @@ def render_hand_bundle(task_name: str, out: Path, width: int = 320, height: int 
 
 
 # ---------------------------------------------------------------------------- execution
+def start_configuration(embodiment: Embodiment, plan: ToolPlan) -> np.ndarray | None:
+    """Arm joints at the plan's first TCP pose: IK on a 3 s hold of that pose from `home` (the
+    robot is placed there before the plan starts; reaching it is not part of the plan)."""
+    if not embodiment.joint_names:
+        return None
+    n = 90
+    track = plan.tools[0]
+    hold = ToolPlan.single(track.name, np.arange(n) / 30.0, np.repeat(track.T_base_tcp[:1], n, 0))
+    return embodiment.solve(hold).q[-1]
+
+
 def run_hand_task(
     embodiment: Embodiment,
     task_name: str,
@@ -259,7 +271,7 @@ def run_hand_task(
     with np.load(bundle / "ground_truth.npz") as gt:
         T_gt = gt["T_base_tcp"]
     wrist_err = np.linalg.norm(plan.tools[0].T_base_tcp[:, :3, 3] - T_gt[:, :3, 3], axis=1)
-    joint_plan = embodiment.solve(plan)
+    joint_plan = embodiment.solve(plan, q0=start_configuration(embodiment, plan))
     spec = compose_scene(embodiment.robot_spec(), timestep_s=embodiment.config.sim.timestep_s)
     add_task_objects(spec, task_name)
     positions: list[np.ndarray] = []
