@@ -83,7 +83,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     q0 = embodiment.check_q(json.loads(args.q0), "--q0") if args.q0 else None
     out = Path(args.out)
     with staged_output(out) as stage:
-        if is_bundle(source):
+        from tcidm_core.perception.hand_pipeline import is_hand_bundle, run_hand_bundle
+
+        if is_bundle(source) and is_hand_bundle(source):
+            joint_plan, perception = run_hand_bundle(source, embodiment, stage)
+            report = {**_ik_report(embodiment.name, joint_plan), **perception}
+        elif is_bundle(source):
             settings = perception_settings(embodiment.config.table("perception"))
             result, joint_plan, perception = run_bundle(
                 source, registry, embodiment, stage, settings
@@ -299,6 +304,12 @@ def cmd_train(args: argparse.Namespace) -> int:
     return train_gripper_head(args, _embodiment(args))
 
 
+def cmd_hand_demo(args: argparse.Namespace) -> int:
+    from tcidm_core.hands.commands import cmd_hand_demo as hand_demo
+
+    return hand_demo(args, _registry(args))
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from tcidm_core.bench import run_bench
 
@@ -432,6 +443,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--poses", type=int, default=500, help="retarget: held-out poses")
     p.set_defaults(func=cmd_bench)
 
+    from tcidm_core.hands.commands import add_hand_demo_parser
+
+    add_hand_demo_parser(sub)
+    sub.choices["hand-demo"].set_defaults(func=cmd_hand_demo)
     return parser
 
 
