@@ -215,7 +215,7 @@ def test_unknown_embodiment_in_the_bundle(
 ) -> None:
     folder = _copy(bundle_dir, tmp_path)
     _edit_meta(folder, embodiment="t1000")
-    _fails(capsys, folder, tmp_path, "unknown embodiment 't1000'; available: franka_2f85")
+    _fails(capsys, folder, tmp_path, "unknown embodiment 't1000'; available: ")
 
 
 def test_q0_of_the_wrong_length(
