@@ -130,7 +130,7 @@ def test_mediapipe_finds_the_rendered_hand_and_the_robot_hand_closes_when_it_clo
     tmp_path: Path,
 ) -> None:
     """Only with the optional `hand` extra (`./run setup-hand`); skipped cleanly without it."""
-    pytest.importorskip("mediapipe")
+    pytest.importorskip("mediapipe", exc_type=ImportError)
     if not hand_landmarker.default_task_path().is_file():
         pytest.skip("no hand landmarker .task file (run ./run setup-hand)")
     from tcidm_core.demos.hand_tasks import render_hand_bundle
