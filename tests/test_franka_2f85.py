@@ -147,3 +147,17 @@ def test_pick_and_place_succeeds_with_the_placo_backend() -> None:
     robot = load_registry().create("franka_2f85", overrides=["ik.backend=placo"])
     outcome = run_pick_place(robot, PickPlaceTask(cube_xy=(0.55, 0.1), target_xy=(0.4, -0.2)))
     assert outcome.success, outcome.report()
+
+
+def test_binary_grip_holds_through_noise_near_the_object_width_and_releases_when_open() -> None:
+    from tcidm_core.errors import ConfigError
+    from tcidm_plugins.franka_2f85.robot import binary_grip
+
+    # open, closing onto a cube (0.59), a noisy estimate up to 0.8 while carrying, then open
+    aperture = np.r_[np.ones(5), 0.59, 0.6, 0.72, 0.8, 0.66, 0.75, 0.9, 1.0, 0.69, 1.0]
+    closed = binary_grip(aperture, close_below=0.7, open_above=0.85)
+    np.testing.assert_array_equal(closed, [0] * 5 + [1] * 6 + [0, 0, 1, 0])
+    single_threshold = aperture < 0.7
+    assert not single_threshold[7:9].any(), "a single threshold would drop the cube here"
+    with pytest.raises(ConfigError, match="close_below <= open_above"):
+        binary_grip(aperture, close_below=0.9, open_above=0.8)

@@ -67,6 +67,23 @@ def panda_arm_spec(urdf: yourdfpy.URDF, modelname: str) -> mujoco.MjSpec:
     return spec
 
 
+def binary_grip(aperture: np.ndarray, close_below: float, open_above: float) -> np.ndarray:
+    """Close (True) from the first frame below `close_below` until the first frame above
+    `open_above` (normalised apertures): hysteresis, so that a noisy estimate near the object's
+    width never drops a grasp."""
+    if not 0.0 <= close_below <= open_above <= 1.0:
+        raise ConfigError(
+            f"[effector]: need 0 <= close_below <= open_above <= 1, got close_below = "
+            f"{close_below}, open_above = {open_above}"
+        )
+    closed = np.zeros(aperture.shape[0], dtype=bool)
+    state = False
+    for k, a in enumerate(aperture):
+        state = a < close_below if not state else a <= open_above
+        closed[k] = state
+    return closed
+
+
 class FrankaRobotiq(Embodiment):
     """Panda + 2F-85: one arm `arm` carrying the tool (default tool name `gripper`)."""
 
@@ -130,7 +147,11 @@ class FrankaRobotiq(Embodiment):
             mode = self.config.effector.get("command", "continuous")
             if mode == "binary":
                 # The video shows the opening at contact (>= object width): close fully to grip.
-                close = tool.effector.aperture < float(self.config.effector.get("close_below", 0.7))
+                close = binary_grip(
+                    tool.effector.aperture,
+                    float(self.config.effector.get("close_below", 0.7)),
+                    float(self.config.effector.get("open_above", 0.85)),
+                )
                 aperture_m = np.where(close, 0.0, gripper.STROKE_M)
             elif mode != "continuous":
                 raise ConfigError(f"[effector].command: {mode!r}; valid: ['binary', 'continuous']")
