@@ -23,6 +23,35 @@ def test_ball_hit_demo_moves_the_ball_from_a_small_human_hand_video(tmp_path: Pa
     assert (tmp_path / "report.json").is_file() and (tmp_path / "bundle" / "video.mp4").is_file()
 
 
+def test_frame0_wrist_pose_comes_from_the_landmarks_and_depth_not_from_meta(
+    tmp_path: Path,
+) -> None:
+    import json
+
+    from tcidm_core.bench_perception import pose_errors
+    from tcidm_core.camera import PinholeCamera
+    from tcidm_core.errors import ToolNotVisibleError
+    from tcidm_core.perception.hand_pipeline import tcp0_from_landmarks
+
+    bundle = render_hand_bundle("ball", tmp_path / "b", 320, 240)
+    meta = json.loads((bundle / "meta.json").read_text())
+    assert "T_base_tcp0" not in meta and "q0" not in meta  # a human video: no proprioception
+    cam = meta["camera"]
+    camera = PinholeCamera(
+        cam["width"], cam["height"], np.array(cam["K"]), np.array(cam["T_base_camera"])
+    )
+    gt = np.load(bundle / "ground_truth.npz")
+    depth0 = np.load(bundle / "depth0.npy")
+    px, _ = camera.project(gt["keypoints_base"][0])
+    rng = np.random.default_rng(0)
+    noisy_px = px + rng.normal(0.0, 1.0, px.shape)  # a detector's pixel noise
+    T0 = tcp0_from_landmarks(noisy_px, gt["keypoints"][0], depth0, camera)
+    dp, dr = pose_errors(T0[None], gt["T_base_tcp"][:1])
+    assert dp[0] < 1.0 and dr[0] < 3.0, (dp, dr)  # cm, deg
+    with pytest.raises(ToolNotVisibleError, match="without valid depth"):
+        tcp0_from_landmarks(px, gt["keypoints"][0], np.zeros_like(depth0), camera)
+
+
 def test_rendered_hand_is_skin_segmented_and_tcidm_run_retargets_it(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:

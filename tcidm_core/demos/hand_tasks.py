@@ -229,7 +229,6 @@ def render_hand_bundle(task_name: str, out: Path, width: int = 320, height: int 
                    "T_base_camera": camera.T_base_camera.tolist()},
         "embodiment": "human_hand",
         "handedness": "right",
-        "T_base_tcp0": {"hand": T_tcp[0].tolist()},
         "effector0": {"hand": {"type": "hand"}},
     }  # fmt: skip
     (out / "meta.json").write_text(json.dumps(meta, indent=1) + "\n")

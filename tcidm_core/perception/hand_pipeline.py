@@ -3,8 +3,9 @@
 The wrist trajectory comes from the hand-region tracker (`hand_track`); the 21 keypoints per
 frame from MediaPipe (the optional `hand` extra) or, for rendered bundles, from their
 `ground_truth.npz` (reported as such). The frame-0 palm pose is `meta.json`'s `T_base_tcp0.hand`
-when given, else MediaPipe's frame-0 landmarks lifted with the metric depth (DESIGN.md section 2:
-a human-hand video has no proprioception).
+when given, else the frame-0 landmark pixels (MediaPipe's, or the ground truth's projection)
+lifted with the metric depth (DESIGN.md section 2: a human-hand video has no proprioception, and
+the rendered bundles carry none).
 """
 
 from __future__ import annotations
@@ -52,16 +53,49 @@ def mediapipe_available() -> bool:
     return default_task_path().is_file()
 
 
+SURFACE_TO_JOINT_M = 0.008
+"""Keypoints are joint centres; the depth map sees the skin in front of them (about half a finger)."""
+
+
 def tcp0_from_landmarks(
-    image_px: np.ndarray, depth0_m: np.ndarray, camera: PinholeCamera, handedness: str
+    image_px: np.ndarray,
+    keypoints_wrist_m: np.ndarray,
+    depth0_m: np.ndarray,
+    camera: PinholeCamera,
 ) -> np.ndarray:
-    """Frame-0 palm TCP (4x4, base) from 21 landmark pixels and the metric depth map."""
+    """Frame-0 palm TCP (4x4, base) from 21 landmark pixels, the same keypoints in the wrist
+    frame (m), and the metric depth map.
+
+    PnP (SQPnP, then Levenberg-Marquardt) of the wrist-frame keypoints against their pixels gives
+    the hand's rotation and a translation whose range follows the hand's metric size; the range
+    is then corrected by the depth of the keypoints the depth map confirms (within 3 cm of the
+    PnP solution, and of those the ones that see farthest: an occluded keypoint sees a finger in
+    front of it), scaled along the wrist's viewing ray so that the projection is kept."""
+    obj = np.ascontiguousarray(keypoints_wrist_m, dtype=np.float64).reshape(21, 1, 3)
+    img = np.ascontiguousarray(image_px, dtype=np.float64).reshape(21, 1, 2)
+    K = np.asarray(camera.K, dtype=np.float64)
+    ok, rvec, tvec = cv2.solvePnP(obj, img, K, None, flags=cv2.SOLVEPNP_SQPNP)
+    if ok:
+        ok, rvec, tvec = cv2.solvePnP(
+            obj, img, K, None, rvec, tvec, useExtrinsicGuess=True, flags=cv2.SOLVEPNP_ITERATIVE
+        )
+    if not ok:
+        raise ToolNotVisibleError("frame 0: no hand pose fits the 21 landmarks (PnP failed)")
+    T_cam_wrist = np.eye(4)
+    T_cam_wrist[:3, :3] = cv2.Rodrigues(rvec)[0]
+    T_cam_wrist[:3, 3] = tvec.ravel()
+    z_pnp = (keypoints_wrist_m @ T_cam_wrist[:3, :3].T + T_cam_wrist[:3, 3])[:, 2]
     ij = np.clip(np.rint(image_px).astype(int), 0, [depth0_m.shape[1] - 1, depth0_m.shape[0] - 1])
-    z = depth0_m[ij[:, 1], ij[:, 0]]
-    if np.count_nonzero(z > 0) < 21:
+    z = depth0_m[ij[:, 1], ij[:, 0]] + SURFACE_TO_JOINT_M
+    valid = depth0_m[ij[:, 1], ij[:, 0]] > 0
+    if valid.sum() < 3:
         raise ToolNotVisibleError("frame 0: hand landmarks without valid depth")
-    kp_base = camera.to_base(camera.backproject(image_px, z))
-    return human.wrist_frame(kp_base, handedness) @ human.T_WRIST_TCP
+    r = (z - z_pnp)[valid]
+    r = r[np.abs(r) < 0.03]  # agrees with PnP within 3 cm
+    # Occluded keypoints see a finger in front of them (r < 0): keep the farthest-seeing ones.
+    shift = float(np.median(r[r >= r.max() - 0.01])) if r.size else 0.0
+    T_cam_wrist[:3, 3] *= (T_cam_wrist[2, 3] + shift) / T_cam_wrist[2, 3]
+    return camera.T_base_camera @ T_cam_wrist @ human.T_WRIST_TCP
 
 
 def perceive_hand(bundle: Path, keypoints: str = "auto") -> tuple[ToolPlan, dict[str, Any]]:
@@ -97,11 +131,13 @@ def perceive_hand(bundle: Path, keypoints: str = "auto") -> tuple[ToolPlan, dict
         )
     else:
         kp = kp_gt
+        with np.load(gt_path) as gt:  # a perfect 2D detector at frame 0: the true landmarks
+            first_px, _ = camera.project(gt["keypoints_base"][0])
     tcp0 = meta.get("T_base_tcp0", {}).get("hand")
     if tcp0 is not None:
         T0 = np.array(tcp0, dtype=np.float64)
     elif first_px is not None:
-        T0 = tcp0_from_landmarks(first_px, depth0, camera, handedness)
+        T0 = tcp0_from_landmarks(first_px, kp[0], depth0, camera)
     else:
         raise BundleError(f"{bundle}: meta.json lacks T_base_tcp0.hand and no landmarks at frame 0")
     start = time.perf_counter()
