@@ -60,7 +60,8 @@ class PlanBundle:
         return np.arange(self.n_frames) / self.fps
 
 
-def _read_video(folder: Path) -> np.ndarray:
+def read_frames(folder: Path) -> np.ndarray:
+    """(N, H, W, 3) uint8 RGB frames of a bundle's `video.mp4`, else its `frames/*.png`."""
     video = folder / "video.mp4"
     frames_dir = folder / "frames"
     frames: list[np.ndarray] = []
@@ -208,7 +209,7 @@ def load_bundle(path: str | Path) -> PlanBundle:
     if not isinstance(fps, (int, float)) or fps <= 0:
         raise BundleError(f"meta.json fps: expected a positive number, got {fps!r}")
     camera = _camera(meta)
-    frames = _read_video(folder)
+    frames = read_frames(folder)
     n, h, w = frames.shape[:3]
     if (w, h) != (camera.width, camera.height):
         raise VideoError(

@@ -22,25 +22,11 @@ from tcidm_core.camera import PinholeCamera
 from tcidm_core.effector import HandState
 from tcidm_core.errors import BundleError, ConfigError, MissingDependencyError, ToolNotVisibleError
 from tcidm_core.hands import human
+from tcidm_core.perception.bundle import read_frames
 from tcidm_core.perception.hand_track import track_hand_region
 from tcidm_core.tool_plan import ToolPlan
 
 KEYPOINT_SOURCES = ("auto", "mediapipe", "ground_truth")
-
-
-def read_video(path: Path) -> np.ndarray:
-    """(N, H, W, 3) RGB frames of a video file."""
-    cap = cv2.VideoCapture(str(path))
-    frames = []
-    while True:
-        ok, bgr = cap.read()
-        if not ok:
-            break
-        frames.append(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
-    cap.release()
-    if not frames:
-        raise BundleError(f"{path}: no readable frames")
-    return np.array(frames)
 
 
 def mediapipe_available() -> bool:
@@ -105,7 +91,7 @@ def perceive_hand(bundle: Path, keypoints: str = "auto") -> tuple[ToolPlan, dict
         raise ConfigError(f"keypoints: {keypoints!r}; valid: {list(KEYPOINT_SOURCES)}")
     bundle = Path(bundle)
     meta = json.loads((bundle / "meta.json").read_text())
-    frames = read_video(bundle / "video.mp4")
+    frames = read_frames(bundle)
     depth0 = np.load(bundle / "depth0.npy")
     cam = meta["camera"]
     camera = PinholeCamera(
