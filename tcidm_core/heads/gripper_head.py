@@ -21,8 +21,8 @@ from tcidm_core.heads.encoders import Encoder, create_encoder
 
 try:
     import torch
-    from safetensors import SafetensorError
-    from safetensors.torch import load_file, save_file
+    from safetensors import SafetensorError, safe_open
+    from safetensors.torch import save_file
     from torch import nn
 except ImportError as exc:  # pragma: no cover - the learn extra is installed by ./run
     raise MissingDependencyError(
@@ -109,11 +109,9 @@ class GripperHead:
         if not path.is_file():
             raise MissingFileError(f"gripper-head weights not found: {path}")
         try:
-            from safetensors import safe_open
-
             with safe_open(str(path), framework="pt") as f:
                 meta = dict(f.metadata() or {})
-            tensors = load_file(str(path))
+                tensors = {key: f.get_tensor(key) for key in f.keys()}
         except (SafetensorError, OSError) as exc:
             raise CheckpointError(f"{path}: unreadable safetensors file ({exc})") from None
         info = HeadInfo.from_metadata(meta, path)
