@@ -203,26 +203,9 @@ class ToolTracker:
     def track(self, prev: np.ndarray, curr: np.ndarray) -> None:
         if self.uv.shape[0] == 0:
             return
-        crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01)
         p0 = self.uv.reshape(-1, 1, 2)
-        p1, st1, _ = cv2.calcOpticalFlowPyrLK(
-            prev,
-            curr,
-            p0,
-            None,
-            winSize=(21, 21),
-            maxLevel=3,
-            criteria=crit,  # type: ignore[call-overload]
-        )
-        p0b, st2, _ = cv2.calcOpticalFlowPyrLK(
-            curr,
-            prev,
-            p1,
-            None,
-            winSize=(21, 21),
-            maxLevel=3,
-            criteria=crit,  # type: ignore[call-overload]
-        )
+        p1, st1 = _lucas_kanade(prev, curr, p0)
+        p0b, st2 = _lucas_kanade(curr, prev, p1)
         fb = np.linalg.norm((p0b - p0).reshape(-1, 2), axis=1)
         ok = (st1.ravel() == 1) & (st2.ravel() == 1) & (fb < self.settings.fb_threshold_px)
         self.apply_tracks(p1.reshape(-1, 2), ok)
@@ -449,6 +432,21 @@ class ToolTracker:
             if converged:
                 break
         return T, rms
+
+
+def _lucas_kanade(a: np.ndarray, b: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pyramidal LK (21 px window, 4 levels) of points (M, 1, 2) from image a to b: (p', status)."""
+    crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01)
+    q, status, _ = cv2.calcOpticalFlowPyrLK(
+        a,
+        b,
+        p,
+        None,
+        winSize=(21, 21),
+        maxLevel=3,
+        criteria=crit,  # type: ignore[call-overload]
+    )
+    return q, status
 
 
 def _gauss_newton_step(T: np.ndarray, A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, bool]:
