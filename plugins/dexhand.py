@@ -22,6 +22,7 @@ from tcidm_core.hands import human
 from tcidm_core.hands.retarget import RETARGETERS, Retargeter, make_retargeter
 from tcidm_core.hands.robot_hand import RobotHand, RobotHandSpec
 from tcidm_core.joint_plan import JointPlan
+from tcidm_core.registry import EmbodimentEntry
 from tcidm_core.tool_plan import ToolPlan
 
 HAND_PREFIX = "hand/"
@@ -217,3 +218,16 @@ class DexHandEmbodiment(Embodiment):
         )
         closure = float(self.hand.closure_from_ctrl(q).mean())
         return {t: closure for t, arm in self.config.tools.items() if arm == "arm"}
+
+
+def hand_entry(
+    hand: RobotHandSpec, weights: Path, config_path: Path, description: str
+) -> EmbodimentEntry:
+    """The registry entry of a hand plugin: `DexHandEmbodiment` with that hand and weights."""
+
+    def build(config: EmbodimentConfig) -> Embodiment:
+        return DexHandEmbodiment(config, hand, weights)
+
+    return EmbodimentEntry(
+        name=hand.name, factory=build, config_path=config_path, description=description
+    )

@@ -9,11 +9,10 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
-from tcidm_core.config import EmbodimentConfig
-from tcidm_core.embodiment import Embodiment
 from tcidm_core.hands.robot_hand import RobotHandSpec
 from tcidm_core.hookspecs import hookimpl
 from tcidm_core.registry import EmbodimentEntry
+from tcidm_plugins.dexhand import hand_entry
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIG_PATH = ROOT / "embodiments" / "inspire_rh56.toml"
@@ -34,19 +33,7 @@ HAND = RobotHandSpec(
 )
 
 
-def _build(config: EmbodimentConfig) -> Embodiment:
-    from tcidm_plugins.dexhand import DexHandEmbodiment
-
-    return DexHandEmbodiment(config, HAND, WEIGHTS_PATH)
-
-
 @hookimpl
 def tcidm_register_embodiments(register: Callable[[EmbodimentEntry], None]) -> None:
-    register(
-        EmbodimentEntry(
-            name="inspire_rh56",
-            factory=_build,
-            config_path=CONFIG_PATH,
-            description="Inspire RH56 dexterous hand on the Panda (or floating), hand retargeting",
-        )
-    )
+    description = "Inspire RH56 dexterous hand on the Panda (or floating), hand retargeting"
+    register(hand_entry(HAND, WEIGHTS_PATH, CONFIG_PATH, description))
