@@ -2,8 +2,8 @@
 
 Each scene (seed >= 1000: never used to train the shipped head) is rendered like the demo's plan
 video (relative depth with 0.5 % flicker), its TCP trajectory perceived once, and the aperture
-read by three heads side by side on that same trajectory: the learned head, the geometric head
-(articulated tool-model fit) and the ground truth. `pick-place` then executes each in MuJoCo and
+read by each head side by side on that same trajectory: the learned head, the geometric head
+(articulated tool-model fit), the two fused, and the ground truth. `pick-place` then executes each in MuJoCo and
 counts successes (cube lifted, placed within 2 cm); `gripper-head` only scores the apertures.
 """
 
@@ -21,10 +21,11 @@ import numpy as np
 from tcidm_core.effector import GripperState
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.heads.aperture import load_gripper_head, median5
+from tcidm_core.heads.fusion import closing_axis_visibility, fuse_apertures
 from tcidm_core.heads.metrics import ApertureScore, score_aperture
 from tcidm_core.tool_plan import ToolPlan
 
-HEADS = ("learned", "geometric", "ground truth")
+HEADS = ("learned", "geometric", "fused", "ground truth")
 FIRST_SEED = 1000
 
 
@@ -77,10 +78,17 @@ def perceive_scene(
     fps = bundle.n_frames / (time.perf_counter() - start)
     assert isinstance(track.effector, GripperState)
     geometric = track.effector.aperture  # the embodiment is configured with source = geometric
+    visibility = closing_axis_visibility(bundle.camera, track.T_base_tcp)
+    fused = fuse_apertures(median5(raw), geometric, visibility)
     return Scene(
         seed,
         result.plan,
-        {"learned": median5(raw), "geometric": geometric, "ground truth": gt.aperture},
+        {
+            "learned": median5(raw),
+            "geometric": geometric,
+            "fused": fused,
+            "ground truth": gt.aperture,
+        },
         gt.aperture,
         fps,
         variation.task,

@@ -9,6 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
+from tcidm_core.camera import PinholeCamera
 from tcidm_core.cli import main
 from tcidm_core.config import parse_override
 from tcidm_core.embodiment import Embodiment
@@ -18,6 +19,7 @@ from tcidm_core.heads.config import GripperHeadConfig
 from tcidm_core.heads.crop import CropGeometry
 from tcidm_core.heads.dataset import HeadSamples
 from tcidm_core.heads.encoders import HogEncoder
+from tcidm_core.heads.fusion import closing_axis_visibility, fuse_apertures
 from tcidm_core.heads.gripper_head import GripperHead, HeadInfo
 from tcidm_core.heads.metrics import events, score_aperture
 from tcidm_core.heads.train import TrainSettings, fit_head
@@ -90,6 +92,41 @@ def test_events_and_scores_count_open_close_timing_in_frames() -> None:
     assert never.max_event_error == float("inf")
 
 
+def test_closing_axis_visibility_is_one_across_the_view_and_zero_along_the_ray() -> None:
+    camera = PinholeCamera(
+        640, 480, np.array([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]]), np.eye(4)
+    )
+    across, along = np.eye(4), np.eye(4)
+    across[:3, 3] = along[:3, 3] = [0.0, 0.0, 1.0]  # 1 m in front of the camera
+    along[:3, :3] = [[1, 0, 0], [0, 0, -1], [0, 1, 0]]  # TCP +y along the optical axis
+    vis = closing_axis_visibility(camera, np.stack([across, along]))
+    np.testing.assert_allclose(vis, [1.0, 0.0], atol=1e-12)
+
+
+def test_fused_aperture_takes_levels_from_the_image_and_timing_from_depth() -> None:
+    """Truth: open, closed on a cube at frame 60, open at frame 160. The learned head has exact
+    levels but is 4 frames late on the grasp and blind (stale) for 15 frames after the release,
+    where the closing axis points along the line of sight; the geometric head is on time but
+    reads the closed level 0.08 low, with noise."""
+    n = 220
+    truth = np.ones(n)
+    truth[60:160] = 0.6
+    learned = np.ones(n)
+    learned[64:175] = 0.6
+    rng = np.random.default_rng(0)
+    geometric = truth - 0.08 * (truth < 0.8) + rng.normal(0.0, 0.01, n)
+    visibility = np.full(n, 0.95)
+    visibility[140:200] = 0.45
+    fused = fuse_apertures(learned, geometric, visibility)
+    assert score_aperture(learned, truth, 0.085).max_event_error >= 4  # each head alone fails
+    assert np.abs(geometric - truth)[75:130].mean() > 0.05
+    score = score_aperture(fused, truth, 0.085)
+    assert score.max_event_error <= 1 and score.spurious_events == 0, score
+    assert np.abs(fused - truth)[75:130].max() < 0.03  # the learned level, not the geometric
+    with pytest.raises(ValueError, match="shapes differ"):
+        fuse_apertures(learned, geometric[:-1], visibility)
+
+
 @pytest.fixture(scope="module")
 def franka() -> Embodiment:
     return load_registry().create("franka_2f85")
@@ -131,6 +168,8 @@ def test_config_switches_the_effector_head_as_report_json_shows(
     assert _run(grasp_clip, tmp_path / "default")["gripper"]["source"] == "learned"
     by_set = _run(grasp_clip, tmp_path / "set", "--set", "effector.source=geometric")
     assert by_set["gripper"]["source"] == "geometric"
+    fused = _run(grasp_clip, tmp_path / "fused", "--set", "effector.source=fused")
+    assert fused["gripper"]["source"] == "fused" and fused["gripper"]["encoder"] == "hog"
     config = Path("embodiments/franka_2f85.toml").read_text()
     scripted = tmp_path / "scripted.toml"
     scripted.write_text(config.replace('source = "learned"', 'source = "scripted"'))

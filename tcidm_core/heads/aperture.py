@@ -3,6 +3,8 @@
 - `learned`: the `GripperHead` on aligned crops of the video at the perceived TCP poses.
 - `geometric`: the articulated tool-model fit of the perception branch (finger opening that best
   explains the tool's depth pixels); it needs metric depth at every frame, else it holds frame 0.
+- `fused`: both, weighed by what each sees (`tcidm_core.heads.fusion`); with depth at frame 0
+  only it is the learned head.
 - `scripted`: the bundle's own `ground_truth.npz` (rendered bundles only; for tests).
 """
 
@@ -18,6 +20,7 @@ import numpy as np
 from tcidm_core.effector import GripperState
 from tcidm_core.errors import ConfigError, MissingFileError
 from tcidm_core.heads.config import GripperHeadConfig
+from tcidm_core.heads.fusion import closing_axis_visibility, fuse_apertures
 
 if TYPE_CHECKING:
     from tcidm_core.embodiment import Embodiment
@@ -82,10 +85,20 @@ def estimate_aperture(
     warnings: list[str] = []
     n = bundle.n_frames
     start = time.perf_counter()
-    if config.source == "learned":
+    fitted = np.asarray(fitted_aperture_m, dtype=np.float64)
+    fitted_ok = depth_per_frame and fitted.shape == (n,) and bool(np.all(np.isfinite(fitted)))
+    if config.source in ("learned", "fused"):
         head = load_gripper_head(config, embodiment, tool)
         aperture = median5(head.predict(bundle.frames, bundle.camera, T_base_tcp))
         info["weights"] = str(head.path)
+        if config.source == "fused" and fitted_ok:
+            visibility = closing_axis_visibility(bundle.camera, T_base_tcp)
+            aperture = fuse_apertures(aperture, median5(fitted) / stroke, visibility)
+        elif config.source == "fused":
+            warnings.append(
+                f"tool {tool!r}: the fused head needs depth at every frame for its geometric "
+                "part; the aperture is the learned head's alone"
+            )
         state = GripperState.from_metres(aperture * stroke, stroke)
     elif config.source == "scripted":
         from tcidm_core.render.ground_truth import FILENAME, GroundTruth
@@ -99,17 +112,15 @@ def estimate_aperture(
         gt = GroundTruth.load(gt_path)
         state = GripperState.from_metres(gt.aperture_m[:n], stroke)
         warnings.append(f"tool {tool!r}: aperture from the bundle's ground truth (scripted)")
+    elif fitted_ok:
+        state = GripperState.from_metres(median5(fitted), stroke)
     else:
-        values = np.asarray(fitted_aperture_m, dtype=np.float64)
-        if depth_per_frame and values.shape == (n,) and np.all(np.isfinite(values)):
-            state = GripperState.from_metres(median5(values), stroke)
-        else:
-            state0 = bundle.effector0.get(tool) or bundle.effector0.get("") or {"aperture": 1.0}
-            held = float(state0.get("aperture", 1.0)) * stroke
-            state = GripperState.from_metres(np.full(n, held), stroke)
-            warnings.append(
-                f"tool {tool!r}: the geometric head needs depth at every frame; aperture held "
-                "from frame 0 (use source = 'learned')"
-            )
+        state0 = bundle.effector0.get(tool) or bundle.effector0.get("") or {"aperture": 1.0}
+        held = float(state0.get("aperture", 1.0)) * stroke
+        state = GripperState.from_metres(np.full(n, held), stroke)
+        warnings.append(
+            f"tool {tool!r}: the geometric head needs depth at every frame; aperture held "
+            "from frame 0 (use source = 'learned')"
+        )
     info["ms_per_frame"] = 1e3 * (time.perf_counter() - start) / max(n, 1)
     return state, info, warnings

@@ -3,7 +3,7 @@
 ```toml
 [effector]
 head = "gripper"
-source = "learned"   # learned | geometric | scripted (the bundle's ground truth, tests only)
+source = "learned"   # learned | geometric | fused | scripted (the bundle's ground truth, tests only)
 encoder = "hog"      # hog (embedded) | dinov3 (needs checkpoint = "path/to/dinov3")
 weights = ""         # "" = the weights the plugin ships; else a .safetensors path
 ```
@@ -19,7 +19,7 @@ from typing import Any
 from tcidm_core.errors import ConfigError
 from tcidm_core.heads.encoders import ENCODERS
 
-SOURCES = ("learned", "geometric", "scripted")
+SOURCES = ("learned", "geometric", "fused", "scripted")
 
 
 @dataclass(frozen=True)
@@ -48,6 +48,6 @@ class GripperHeadConfig:
 
     def describe(self) -> dict[str, str]:
         out = {"source": self.source}
-        if self.source == "learned":
+        if self.source in ("learned", "fused"):
             out["encoder"] = self.encoder
         return out

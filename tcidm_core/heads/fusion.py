@@ -1,0 +1,68 @@
+"""Fusing the learned (image) and geometric (depth) aperture heads by what each one sees.
+
+The two heads fail in complementary ways:
+- The learned head reads the fingers in the image. Its levels are precise (about 1 mm), but an
+  opening change moves the fingers in the image only by (change) x sin(angle between the closing
+  axis, TCP +y, and the line of sight): seen edge-on, one finger behind the other or behind the
+  held object, it is blind and holds a stale value. On transitions it can also lag by a few frames.
+- The geometric head fits the articulated tool model to the depth of every frame. It sees the
+  changes on time (depth resolves the component along the line of sight), but its levels are
+  biased by several millimetres (held objects and depth smear pull the fingers' fit).
+
+Fused aperture: a complementary filter (the low frequencies from the learned head, the changes
+from the geometric one) where the closing axis is visible, and the geometric head alone where it
+is not, blended by a smoothstep of the visibility.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from tcidm_core.camera import PinholeCamera
+
+SIGMA_FRAMES = 5.0
+"""Crossover of the complementary filter (Gaussian sigma, frames)."""
+BLIND_BELOW = 0.6
+SEEN_ABOVE = 0.8
+"""Closing-axis visibility below which the learned head is ignored, above which it is trusted."""
+
+
+def closing_axis_visibility(camera: PinholeCamera, T_base_tcp: np.ndarray) -> np.ndarray:
+    """(N,) sin of the angle between each TCP's +y (closing) axis and the camera ray through the
+    TCP origin: 1 when the opening moves across the image, 0 when it moves along the ray."""
+    T = np.asarray(T_base_tcp, dtype=np.float64)
+    ray = T[:, :3, 3] - camera.T_base_camera[:3, 3]
+    ray /= np.maximum(np.linalg.norm(ray, axis=1, keepdims=True), 1e-9)
+    return np.asarray(np.linalg.norm(np.cross(T[:, :3, 1], ray), axis=1))
+
+
+def smooth(values: np.ndarray, sigma_frames: float) -> np.ndarray:
+    """Zero-phase Gaussian low-pass of a per-frame signal (N,), edges replicated."""
+    x = np.asarray(values, dtype=np.float64).reshape(1, -1)
+    radius = int(np.ceil(3.0 * sigma_frames))
+    out = cv2.GaussianBlur(
+        x, (2 * radius + 1, 1), sigmaX=sigma_frames, borderType=cv2.BORDER_REPLICATE
+    )
+    return np.asarray(out).ravel()
+
+
+def fuse_apertures(
+    learned: np.ndarray,
+    geometric: np.ndarray,
+    visibility: np.ndarray,
+    sigma_frames: float = SIGMA_FRAMES,
+) -> np.ndarray:
+    """(N,) normalised aperture from the learned and geometric heads' (N,) normalised apertures
+    and the closing-axis `visibility` (N,) of each frame."""
+    learned = np.asarray(learned, dtype=np.float64)
+    geometric = np.asarray(geometric, dtype=np.float64)
+    if not learned.shape == geometric.shape == np.shape(visibility):
+        raise ValueError(
+            f"fuse_apertures: shapes differ: learned {learned.shape}, geometric "
+            f"{geometric.shape}, visibility {np.shape(visibility)}"
+        )
+    complementary = smooth(learned, sigma_frames) + geometric - smooth(geometric, sigma_frames)
+    x = np.clip((np.asarray(visibility) - BLIND_BELOW) / (SEEN_ABOVE - BLIND_BELOW), 0.0, 1.0)
+    w = x * x * (3.0 - 2.0 * x)
+    return np.clip(w * complementary + (1.0 - w) * geometric, 0.0, 1.0)
