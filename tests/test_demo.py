@@ -15,19 +15,9 @@ from tcidm_core.registry import load_registry
     "seed, width, height",
     [
         (0, 480, 360),
-        pytest.param(
-            1,
-            640,
-            480,
-            marks=[
-                pytest.mark.slow,
-                pytest.mark.xfail(
-                    strict=True,
-                    reason="known failure of the learned aperture head (issue 4): in seed 1 the "
-                    "release is never seen from this camera, so the cube is carried off",
-                ),
-            ],
-        ),
+        # Seed 1 sees the 2F-85 edge-on at the release: the learned head alone never sees it open
+        # (the cube is carried off); the fused head takes the release from depth.
+        pytest.param(1, 640, 480, marks=pytest.mark.slow),
     ],
 )
 def test_pick_and_place_from_the_plan_video_succeeds_in_simulation(
@@ -45,7 +35,7 @@ def test_pick_and_place_from_the_plan_video_succeeds_in_simulation(
         report["perception"]["tools"]["gripper"]["valid_frames"]
         > 0.9 * outcome.joint_plan.n_waypoints
     )
-    assert report["perception"]["effector_heads"]["gripper"]["source"] == "learned"
+    assert report["perception"]["effector_heads"]["gripper"]["source"] == "fused"
     for name in ("tool_plan.json", "joint_plan.npz", "overlay.mp4", "bundle/meta.json"):
         assert (tmp_path / name).is_file(), name
     side = cv2.VideoCapture(str(tmp_path / "side_by_side.mp4"))

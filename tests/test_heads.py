@@ -139,10 +139,10 @@ def grasp_clip(franka: Embodiment, tmp_path_factory: pytest.TempPathFactory) -> 
 
 
 def test_shipped_head_reads_open_and_closed_on_every_frame_away_from_transitions(
-    franka: Embodiment, grasp_clip: Path
+    grasp_clip: Path,
 ) -> None:
-    assert franka.config.gripper_head.source == "learned"
-    result = perceive(load_bundle(grasp_clip), franka)
+    learned = load_registry().create("franka_2f85", overrides=["effector.source=learned"])
+    result = perceive(load_bundle(grasp_clip), learned)
     head = result.effector_heads["gripper"]
     assert head["source"] == "learned" and head["weights"].endswith(".safetensors")
     predicted = result.plan.tool("gripper").effector.aperture
@@ -165,14 +165,13 @@ def _run(bundle: Path, out: Path, *extra: str) -> dict:
 def test_config_switches_the_effector_head_as_report_json_shows(
     grasp_clip: Path, tmp_path: Path
 ) -> None:
-    assert _run(grasp_clip, tmp_path / "default")["gripper"]["source"] == "learned"
+    default = _run(grasp_clip, tmp_path / "default")["gripper"]
+    assert default["source"] == "fused" and default["encoder"] == "hog"
     by_set = _run(grasp_clip, tmp_path / "set", "--set", "effector.source=geometric")
     assert by_set["gripper"]["source"] == "geometric"
-    fused = _run(grasp_clip, tmp_path / "fused", "--set", "effector.source=fused")
-    assert fused["gripper"]["source"] == "fused" and fused["gripper"]["encoder"] == "hog"
     config = Path("embodiments/franka_2f85.toml").read_text()
     scripted = tmp_path / "scripted.toml"
-    scripted.write_text(config.replace('source = "learned"', 'source = "scripted"'))
+    scripted.write_text(config.replace('source = "fused"', 'source = "scripted"'))
     by_file = _run(grasp_clip, tmp_path / "file", "--config", str(scripted))
     assert by_file["gripper"]["source"] == "scripted"
     plan = json.loads((tmp_path / "file" / "tool_plan.json").read_text())
