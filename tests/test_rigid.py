@@ -77,6 +77,7 @@ def test_scale_shift_fit_recovers_the_affine_map_despite_outliers() -> None:
 
 def test_relative_camera_poses_are_scaled_and_aligned_to_the_known_first_pose() -> None:
     from tcidm_core.camera import PinholeCamera
+    from tcidm_core.perception.depth import as_seen_by_first_camera
     from tcidm_core.perception.pipeline import moving_cameras
 
     rng = np.random.default_rng(5)
@@ -90,3 +91,12 @@ def test_relative_camera_poses_are_scaled_and_aligned_to_the_known_first_pose() 
     cams = moving_cameras(cam0, np.stack(rel), scale=3.0)
     for cam, T in zip(cams, truth):
         np.testing.assert_allclose(cam.T_base_camera, T, atol=1e-9)
+    # Tool poses as the first camera would see them project where each frame's camera sees them.
+    tcp = np.stack([_random_pose(rng) for _ in range(4)])
+    seen = as_seen_by_first_camera(cams, tcp)
+    pts = rng.normal(scale=0.05, size=(6, 3))
+    for cam, T, S in zip(cams, tcp, seen):
+        uv_true, z_true = cam.project(pts @ T[:3, :3].T + T[:3, 3])
+        uv_seen, z_seen = cams[0].project(pts @ S[:3, :3].T + S[:3, 3])
+        np.testing.assert_allclose(uv_seen, uv_true, atol=1e-9)
+        np.testing.assert_allclose(z_seen, z_true, atol=1e-9)

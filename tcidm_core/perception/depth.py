@@ -27,6 +27,15 @@ def moving_cameras(
     return [PinholeCamera(camera.width, camera.height, camera.K, align @ Pt) for Pt in P]
 
 
+def as_seen_by_first_camera(cameras: list[PinholeCamera], T_base_tcp: np.ndarray) -> np.ndarray:
+    """(N, 4, 4) poses that frame 0's camera sees as frame t's camera sees `T_base_tcp[t]`:
+    image-space consumers that take one camera (the aperture heads) then crop the right pixels."""
+    T_base_cam0 = cameras[0].T_base_camera
+    return np.stack(
+        [T_base_cam0 @ cam.T_camera_base @ T for cam, T in zip(cameras, T_base_tcp, strict=True)]
+    )
+
+
 class DepthSource:
     """Metric depth per frame: frame 0 is given; later frames from aligned relative depth."""
 

@@ -25,7 +25,7 @@ from tcidm_core.errors import JointMismatchError
 from tcidm_core.heads.aperture import estimate_aperture
 from tcidm_core.perception.backends import apply_depth_backend, frame0_mask, point_tracker
 from tcidm_core.perception.bundle import PlanBundle
-from tcidm_core.perception.depth import DepthSource, moving_cameras
+from tcidm_core.perception.depth import DepthSource, as_seen_by_first_camera, moving_cameras
 from tcidm_core.perception.imaging import sample_at, to_gray
 from tcidm_core.perception.rigid import (
     apply,
@@ -219,8 +219,9 @@ def perceive(
         if bad:
             warnings.append(f"tool {tool!r}: {bad} of {n} frames without a valid pose (held)")
         residual_m = np.nan_to_num(residual[tool], nan=0.0)
+        T_seen = out_T[tool] if cameras is None else as_seen_by_first_camera(cameras, out_T[tool])
         effector, heads[tool], head_warnings = _effector(
-            bundle, embodiment, tool, out_T[tool], trackers[tool].aperture_m, depth_src.per_frame
+            bundle, embodiment, tool, T_seen, trackers[tool].aperture_m, depth_src.per_frame
         )
         warnings += head_warnings
         tracks.append(ToolTrack(tool, out_T[tool], valid[tool], residual_m, effector))
@@ -237,7 +238,8 @@ def _effector(
     aperture_m: list[float],
     measured: bool,
 ) -> tuple[Any, dict[str, Any], list[str]]:
-    """The effector state of `tool` from the head its embodiment's config chooses."""
+    """The effector state of `tool` from the head its embodiment's config chooses;
+    `T_base_tcp` as frame 0's camera (`bundle.camera`) would see the tool."""
     if embodiment.gripper_stroke_m(tool) is None:
         return NoEffector(), {"source": "none"}, []
     return estimate_aperture(bundle, embodiment, tool, T_base_tcp, np.asarray(aperture_m), measured)
