@@ -32,6 +32,7 @@ from tcidm_core.perception.rigid import (
     kabsch,
     rigid_top_k,
 )
+from tcidm_core.perception.silhouette import SilhouetteRefiner
 from tcidm_core.perception.settings import (
     DEPTH_MODES,
     SOLVERS,
@@ -165,6 +166,7 @@ def perceive(
     residual = {tool: np.zeros(n) for tool in trackers}
     gray0 = to_gray(bundle.frames[0])
     prev = gray0
+    silhouettes: dict[str, SilhouetteRefiner] = {}
     start = time.perf_counter()
     for t in range(n):
         gray = to_gray(bundle.frames[t])
@@ -195,6 +197,10 @@ def perceive(
                 T, res, n_inl, ok = tr.solve(depth)
                 if settings.refine and depth is not None:
                     T, ok, res = refine_multistart(tr, T if ok else None, depth, settings)
+                elif settings.refine and settings.frame0_refine == "silhouette":
+                    if tool not in silhouettes:
+                        silhouettes[tool] = SilhouetteRefiner(tr, bundle.frames[0])
+                    T = silhouettes[tool].refine(tr, T if ok else tr.predict(), bundle.frames[t])
                 elif settings.refine:
                     T, _ = tr.refine_edges(T if ok else tr.predict(), gray)
             else:

@@ -41,6 +41,9 @@ class PerceptionSettings:
     max_step_rad: float = 0.15
     min_support: float = 0.35
     """Fraction of the model's pixels the depth must confirm for a refined pose to count."""
+    frame0_refine: str = "silhouette"
+    """Model refinement without per-frame depth: silhouette (region-based, colour histograms
+    along contour normals) or edges (Canny distance transform)."""
     edge_iterations: int = 4
     edge_points: int = 150
     refine_pixels: int = 400

@@ -1,0 +1,359 @@
+"""Region-based silhouette pose refinement, for videos without per-frame depth.
+
+The tool's projected silhouette should separate its own colours from the background's. Colour
+histograms of the tool (inside the projected model mask) and of a band around it give a per-pixel
+foreground posterior. Along correspondence lines normal to the model contour, that posterior gives
+a distribution over where the true contour lies (RBOT / SRT3D style); its mean and variance are a
+1D measurement per contour point. Gauss-Newton on SE(3) about the TCP fits the pose to these
+measurements together with the point tracks' reprojection. Hundreds of contour points fix the
+silhouette's scale, hence the range along the line of sight that PnP on a few tracks leaves loose.
+
+Frames: poses are `T_base_tcp` (4x4, metres); the camera is OpenCV optical. Pixel sizes are given
+for 640 px wide frames and scale with the image width.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import cv2
+import mujoco
+import numpy as np
+
+from tcidm_core.camera import PinholeCamera
+from tcidm_core.perception.imaging import dilate
+from tcidm_core.perception.rigid import apply
+from tcidm_core.perception.tool_model import ToolModel
+
+if TYPE_CHECKING:
+    from tcidm_core.perception.tracker import ToolTracker
+
+BINS = 16
+"""Histogram bins per RGB channel (16^3 colours)."""
+SUPERSAMPLE = 4
+"""Model masks are drawn at this many sub-pixels per pixel, so contours are sub-pixel."""
+
+
+def _colour_index(rgb: np.ndarray) -> np.ndarray:
+    """Histogram bin (H, W) int of every pixel of an RGB uint8 image."""
+    q = (rgb.astype(np.int32) * BINS) >> 8
+    return (q[..., 0] * BINS + q[..., 1]) * BINS + q[..., 2]
+
+
+@dataclass
+class ColourModel:
+    """Normalised colour histograms (BINS^3,) of the tool (`fg`) and its surroundings (`bg`)."""
+
+    fg: np.ndarray
+    bg: np.ndarray
+
+    @staticmethod
+    def _histograms(
+        rgb: np.ndarray, mask: np.ndarray, band_px: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        r = max(1, int(round(band_px)))
+        kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+        ring = cv2.dilate(mask.astype(np.uint8), kernel).astype(bool) & ~mask
+        idx = _colour_index(rgb)
+        n = BINS**3
+        fg = np.bincount(idx[mask], minlength=n).astype(np.float64)
+        bg = np.bincount(idx[ring], minlength=n).astype(np.float64)
+        return fg / max(1.0, fg.sum()), bg / max(1.0, bg.sum())
+
+    @classmethod
+    def from_mask(cls, rgb: np.ndarray, mask: np.ndarray, band_px: float) -> ColourModel:
+        """Histograms of the pixels in `mask` (H, W) bool and of a `band_px` ring around it."""
+        return cls(*cls._histograms(rgb, mask, band_px))
+
+    def update(self, rgb: np.ndarray, mask: np.ndarray, band_px: float, rate: float) -> None:
+        """Blend in this frame's histograms (exponential forgetting with `rate` in [0, 1])."""
+        fg, bg = self._histograms(rgb, mask, band_px)
+        self.fg = (1.0 - rate) * self.fg + rate * fg
+        self.bg = (1.0 - rate) * self.bg + rate * bg
+
+    def posterior(self, rgb: np.ndarray) -> np.ndarray:
+        """P(tool | colour) per pixel (H, W) float32, equal priors, clipped to [0.01, 0.99]."""
+        lut = (self.fg + 1e-6) / (self.fg + self.bg + 2e-6)
+        return np.clip(lut[_colour_index(rgb)], 0.01, 0.99).astype(np.float32)
+
+
+def silhouette_mask(
+    model: ToolModel,
+    camera: PinholeCamera,
+    T_base_tcp: np.ndarray,
+    box: tuple[int, int, int, int],
+    supersample: int = 1,
+) -> np.ndarray:
+    """The model's exact silhouette (uint8, 0/1) in the pixel box (x0, y0, x1, y1), drawn with
+    `supersample` sub-pixels per pixel: mesh geoms triangle by triangle, primitives as the convex
+    hull of their outline points (exact for boxes, near-exact for round ones)."""
+    x0, y0, x1, y1 = box
+    s = supersample
+    mask = np.zeros(((y1 - y0) * s, (x1 - x0) * s), np.uint8)
+    model.set_pose(T_base_tcp)
+    m, d = model.model, model.data
+
+    def sub(points_base: np.ndarray) -> np.ndarray | None:
+        uv, z = camera.project(points_base)
+        if np.any(z <= 1e-3):
+            return None
+        # Sub-pixel (i + 0.5) / s covers pixel coordinate i / s + (0.5 / s - 0.5); 2 bits shift.
+        return np.round(((uv - [x0, y0] + 0.5) * s - 0.5) * 4).astype(np.int32)
+
+    for g in range(m.ngeom):
+        R, p = d.geom_xmat[g].reshape(3, 3), d.geom_xpos[g]
+        if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH:
+            k = m.geom_dataid[g]
+            verts = m.mesh_vert[m.mesh_vertadr[k] : m.mesh_vertadr[k] + m.mesh_vertnum[k]]
+            faces = m.mesh_face[m.mesh_faceadr[k] : m.mesh_faceadr[k] + m.mesh_facenum[k]]
+            px = sub(verts.astype(np.float64) @ R.T + p)
+            if px is not None:
+                cv2.fillPoly(mask, list(px[faces]), 1, shift=2)
+        else:
+            px = sub(apply(T_base_tcp, model.hulls_tcp[g]))
+            if px is not None:
+                cv2.fillConvexPoly(mask, cv2.convexHull(px), 1, shift=2)
+    return mask
+
+
+def contour_points(fine: np.ndarray, origin: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """Sub-pixel points (N, 2) px on the outer contour of a silhouette drawn with SUPERSAMPLE
+    sub-pixels per pixel (`silhouette_mask`) from pixel `origin` (x0, y0), with unit outward
+    normals (N, 2)."""
+    x0, y0 = origin
+    s = SUPERSAMPLE
+    mask = fine
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    pts, nrm = [], []
+    for c in contours:
+        c = c.reshape(-1, 2).astype(np.float64)
+        if c.shape[0] < 8:
+            continue
+        tangent = np.roll(c, -2, axis=0) - np.roll(c, 2, axis=0)
+        n = np.column_stack([tangent[:, 1], -tangent[:, 0]])
+        n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-9)
+        # Orient outwards (one sign per contour, by majority): sub-pixels 3 steps out are empty.
+        probe = np.clip(np.round(c + 3.0 * n).astype(int), 0, [mask.shape[1] - 1, mask.shape[0] - 1])
+        if np.mean(mask[probe[:, 1], probe[:, 0]] > 0) > 0.5:
+            n = -n
+        pts.append(c)
+        nrm.append(n)
+    if not pts:
+        return np.zeros((0, 2)), np.zeros((0, 2))
+    c, n = np.vstack(pts), np.vstack(nrm)
+    # OpenCV fills every sub-pixel a polygon touches: the centres of the contour's sub-pixels
+    # lie on the polygon's edges on average. Back to image pixels:
+    uv = (c + 0.5) / s - 0.5 + [x0, y0]
+    return uv, n
+
+
+def projection_jacobian(
+    camera: PinholeCamera, X_base: np.ndarray, centre: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Pixels (N, 2) of base points (N, 3) and their Jacobian (N, 2, 6) with respect to a twist
+    (v, w) of the tool about `centre` (the TCP, base frame): X' = X + v + w x (X - centre)."""
+    T_cb = camera.T_camera_base
+    pc = X_base @ T_cb[:3, :3].T + T_cb[:3, 3]
+    z = pc[:, 2]
+    fx, fy = camera.K[0, 0], camera.K[1, 1]
+    uv = pc[:, :2] / z[:, None] * [fx, fy] + camera.K[:2, 2]
+    d = X_base - centre
+    skew = np.zeros((d.shape[0], 3, 3))
+    skew[:, 0, 1], skew[:, 0, 2] = -d[:, 2], d[:, 1]
+    skew[:, 1, 0], skew[:, 1, 2] = d[:, 2], -d[:, 0]
+    skew[:, 2, 0], skew[:, 2, 1] = -d[:, 1], d[:, 0]
+    Jx = np.concatenate([np.broadcast_to(T_cb[:3, :3], skew.shape), -T_cb[:3, :3] @ skew], axis=2)
+    Jp = np.zeros((d.shape[0], 2, 3))
+    Jp[:, 0, 0], Jp[:, 0, 2] = fx / z, -fx * pc[:, 0] / z**2
+    Jp[:, 1, 1], Jp[:, 1, 2] = fy / z, -fy * pc[:, 1] / z**2
+    return uv, Jp @ Jx
+
+
+def contour_offsets(
+    posterior: np.ndarray,
+    model_mask: np.ndarray,
+    uv: np.ndarray,
+    normals: np.ndarray,
+    step_px: float,
+    half: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where the true contour lies along each correspondence line: mean offset (N,) px along the
+    outward normal, its variance (N,) px^2, and the line's contrast (N,): mean posterior inside
+    minus outside that contour (near 0 where tool and background colours look alike).
+
+    Line samples at offsets s_k = k step (|k| <= half) read the foreground posterior P(s_k). Each
+    line is cut where it would cross the model's own silhouette (`model_mask`, H x W float, 1
+    inside) a second time, so that thin parts and gaps are not read twice. A contour at offset d
+    predicts foreground where s < d, softened by a logistic of half a step; the log-likelihood of
+    d sums log(P h + (1 - P)(1 - h)) over the kept samples.
+    """
+    k = np.arange(-half, half + 1) * step_px
+    pos = uv[:, None, :] + k[None, :, None] * normals[:, None, :]
+    mx, my = pos[..., 0].astype(np.float32), pos[..., 1].astype(np.float32)
+    P = cv2.remap(posterior, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    M = cv2.remap(model_mask, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+    P = P.astype(np.float64)
+    expect = k <= 0
+    agree = (M > 0.5) == expect[None, :]
+    # Keep the run of agreeing samples through the centre, outwards in both directions.
+    keep = np.zeros_like(agree)
+    keep[:, half:] = np.cumprod(agree[:, half:], axis=1)
+    keep[:, : half + 1] |= np.cumprod(agree[:, half::-1], axis=1)[:, ::-1].astype(bool)
+    keep[:, half] = True
+    # h[d, s]: probability that a sample at s is the tool when the contour lies at d.
+    h = 1.0 / (1.0 + np.exp((k[None, :] - k[:, None]) / (0.5 * step_px)))
+    like = np.log(P[:, None, :] * h[None] + (1.0 - P[:, None, :]) * (1.0 - h[None]))
+    loglik = (like * keep[:, None, :]).sum(2)
+    loglik = np.where(keep, loglik, -np.inf)
+    loglik -= loglik.max(axis=1, keepdims=True)
+    prob = np.exp(loglik)
+    prob /= prob.sum(axis=1, keepdims=True)
+    mean = prob @ k
+    var = prob @ k**2 - mean**2
+    inside = (k[None, :] < mean[:, None]) & keep
+    outside = (k[None, :] >= mean[:, None]) & keep
+    contrast = (P * inside).sum(1) / np.maximum(inside.sum(1), 1) - (P * outside).sum(1) / np.maximum(
+        outside.sum(1), 1
+    )
+    return mean, var, contrast
+
+
+def twist_step(T: np.ndarray, delta: np.ndarray) -> np.ndarray:
+    """Apply a twist delta = (v m, w rad) about the TCP to T_base_tcp."""
+    dR, _ = cv2.Rodrigues(delta[3:].reshape(3, 1))
+    T = T.copy()
+    T[:3, :3] = dR @ T[:3, :3]
+    T[:3, 3] += delta[:3]
+    return T
+
+
+@dataclass(frozen=True)
+class SilhouetteOptions:
+    """Correspondence-line schedule (px per step, one entry per Gauss-Newton iteration, at 640 px
+    width), line half-length in steps, contour points used, and the track term's pixel sigma."""
+
+    steps_px: tuple[float, ...] = (4.0, 2.0, 2.0, 1.0, 1.0, 1.0)
+    half: int = 8
+    points: int = 300
+    track_sigma_px: float = 1.0
+    min_var_px2: float = 0.25
+    min_contrast: float = 0.4
+
+
+def refine_silhouette(
+    model: ToolModel,
+    camera: PinholeCamera,
+    T_base_tcp: np.ndarray,
+    posterior: np.ndarray,
+    tracks_uv: np.ndarray,
+    anchors_tcp: np.ndarray,
+    options: SilhouetteOptions | None = None,
+) -> tuple[np.ndarray, float]:
+    """Refine `T_base_tcp` so that the model's contour sits where the colour `posterior` (H, W)
+    puts the tool's boundary, while the tracks (M, 2 px) stay on their anchors (M, 3, TCP frame).
+
+    Returns the pose and the mean contour information (1 / variance, px^-2) of the last step: a
+    confidence (near 0 when the colours do not separate tool and background).
+    """
+    o = options or SilhouetteOptions()
+    scale = camera.width / 640.0
+    h, w = posterior.shape
+    T = T_base_tcp.copy()
+    info = 0.0
+    for step in o.steps_px:
+        step = max(0.5, step * scale)
+        uv_all, _ = camera.project(apply(T, model.points_tcp))
+        margin = (o.half + 2) * step
+        x0, y0 = np.maximum(np.floor(uv_all.min(0) - margin).astype(int), 0)
+        x1, y1 = np.minimum(np.ceil(uv_all.max(0) + margin).astype(int), [w, h])
+        if x1 - x0 < 4 or y1 - y0 < 4:
+            break
+        fine = silhouette_mask(model, camera, T, (x0, y0, x1, y1), SUPERSAMPLE)
+        uv, n = contour_points(fine, (x0, y0))
+        if uv.shape[0] < 20:
+            break
+        pick = np.linspace(0, uv.shape[0] - 1, min(o.points, uv.shape[0])).astype(int)
+        uv, n = uv[pick], n[pick]
+        # 3D points on the silhouette's generators: rays just inside the contour hit the model.
+        p_tcp, _, hit, _ = model.raycast(camera, uv - 1.0 * scale * n, T)
+        if hit.sum() < 20:
+            break
+        uv, n, X = uv[hit], n[hit], apply(T, p_tcp[hit])
+        own = np.zeros((h, w), np.float32)
+        own[y0:y1, x0:x1] = cv2.resize(
+            fine.astype(np.float32), (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA
+        )
+        mean, var, contrast = contour_offsets(posterior, own, uv, n, step, o.half)
+        wgt = np.clip(contrast - o.min_contrast, 0.0, None) ** 2 / np.maximum(
+            var, o.min_var_px2 * scale**2
+        )
+        _, J = projection_jacobian(camera, X, T[:3, 3])
+        Jn = np.einsum("ni,nij->nj", n, J)
+        A = (Jn * wgt[:, None]).T @ Jn
+        b = (Jn * wgt[:, None]).T @ mean
+        info = float(np.mean(wgt))
+        if anchors_tcp.shape[0]:
+            proj, Jt = projection_jacobian(camera, apply(T, anchors_tcp), T[:3, 3])
+            e = tracks_uv - proj
+            sig = o.track_sigma_px * scale
+            hub = np.minimum(1.0, 2.0 * sig / np.maximum(np.linalg.norm(e, axis=1), 1e-9))
+            Jt2 = Jt.reshape(-1, 6)
+            wt = np.repeat(hub, 2) / sig**2
+            A += (Jt2 * wt[:, None]).T @ Jt2
+            b += (Jt2 * wt[:, None]).T @ e.reshape(-1)
+        A += 1e-6 * np.trace(A) * np.eye(6) + 1e-9 * np.eye(6)
+        delta = np.linalg.solve(A, b)
+        delta[:3] = np.clip(delta[:3], -0.02, 0.02)
+        delta[3:] = np.clip(delta[3:], -0.1, 0.1)
+        T = twist_step(T, delta)
+    return T, info
+
+
+class SilhouetteRefiner:
+    """Per-tool state of the silhouette refinement through a video: the colour model, learnt at
+    frame 0 (whose pose is known) and blended with every refined frame."""
+
+    def __init__(
+        self,
+        tracker: ToolTracker,
+        rgb0: np.ndarray,
+        options: SilhouetteOptions | None = None,
+        band_px: float = 20.0,
+        rate: float = 0.1,
+    ) -> None:
+        self.options = options or SilhouetteOptions()
+        self.band_px = band_px * tracker.camera.width / 640.0
+        self.rate = rate
+        self.colours = ColourModel.from_mask(rgb0, self._mask(tracker, tracker.T), self.band_px)
+
+    @staticmethod
+    def _mask(tracker: ToolTracker, T: np.ndarray) -> np.ndarray:
+        cam = tracker.camera
+        return silhouette_mask(tracker.model, cam, T, (0, 0, cam.width, cam.height)) > 0
+
+    def refine(self, tracker: ToolTracker, T_base_tcp: np.ndarray, rgb: np.ndarray) -> np.ndarray:
+        """The tracker's pose in this frame (RGB uint8) refined from `T_base_tcp`; the colour
+        model then learns this frame's colours at that pose.
+
+        The background histogram used in this frame also counts this frame's surroundings of the
+        starting pose (a ring clear of it by `band_px` / 3): the background changes as the tool
+        moves, and colours neither histogram knows would read as an even 0.5."""
+        start = self._mask(tracker, T_base_tcp)
+        near = dilate(start, self.band_px / 3.0)
+        _, bg_now = ColourModel._histograms(rgb, near, self.band_px)
+        colours = ColourModel(self.colours.fg, 0.5 * (self.colours.bg + bg_now))
+        x0, y0, x1, y1 = tracker.roi(margin=2.0 * self.band_px)
+        posterior = np.full(rgb.shape[:2], 0.5, np.float32)
+        posterior[y0:y1, x0:x1] = colours.posterior(rgb[y0:y1, x0:x1])
+        T, _ = refine_silhouette(
+            tracker.model,
+            tracker.camera,
+            T_base_tcp,
+            posterior,
+            tracker.uv.astype(np.float64),
+            tracker.anchor,
+            self.options,
+        )
+        self.colours.update(rgb, self._mask(tracker, T), self.band_px, self.rate)
+        return T
