@@ -32,13 +32,13 @@ from tcidm_core.perception.rigid import (
     kabsch,
     rigid_top_k,
 )
-from tcidm_core.perception.silhouette import SilhouetteRefiner
 from tcidm_core.perception.settings import (
     DEPTH_MODES,
     SOLVERS,
     PerceptionSettings,
     perception_settings,
 )
+from tcidm_core.perception.silhouette import SilhouetteRefiner
 from tcidm_core.perception.tool_model import ToolModel, articulated_models
 from tcidm_core.perception.tracker import ToolTrace, ToolTracker, refine_multistart
 from tcidm_core.registry import ComponentEntry

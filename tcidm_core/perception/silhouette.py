@@ -126,15 +126,17 @@ def contour_points(fine: np.ndarray, origin: tuple[int, int]) -> tuple[np.ndarra
     mask = fine
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     pts, nrm = [], []
-    for c in contours:
-        c = c.reshape(-1, 2).astype(np.float64)
+    for contour in contours:
+        c: np.ndarray = contour.reshape(-1, 2).astype(np.float64)
         if c.shape[0] < 8:
             continue
         tangent = np.roll(c, -2, axis=0) - np.roll(c, 2, axis=0)
         n = np.column_stack([tangent[:, 1], -tangent[:, 0]])
-        n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-9)
+        n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-9)
         # Orient outwards (one sign per contour, by majority): sub-pixels 3 steps out are empty.
-        probe = np.clip(np.round(c + 3.0 * n).astype(int), 0, [mask.shape[1] - 1, mask.shape[0] - 1])
+        probe = np.clip(
+            np.round(c + 3.0 * n).astype(int), 0, [mask.shape[1] - 1, mask.shape[0] - 1]
+        )
         if np.mean(mask[probe[:, 1], probe[:, 0]] > 0) > 0.5:
             n = -n
         pts.append(c)
@@ -195,7 +197,8 @@ def contour_offsets(
     M = cv2.remap(model_mask, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
     P = P.astype(np.float64)
     expect = k <= 0
-    agree = (M > 0.5) == expect[None, :]
+    # Within 1.5 px of the contour the model's own (anti-aliased) mask is not trusted to cut.
+    agree = ((M > 0.5) == expect[None, :]) | (np.abs(k) <= 1.5)[None, :]
     # Keep the run of agreeing samples through the centre, outwards in both directions.
     keep = np.zeros_like(agree)
     keep[:, half:] = np.cumprod(agree[:, half:], axis=1)
@@ -213,9 +216,9 @@ def contour_offsets(
     var = prob @ k**2 - mean**2
     inside = (k[None, :] < mean[:, None]) & keep
     outside = (k[None, :] >= mean[:, None]) & keep
-    contrast = (P * inside).sum(1) / np.maximum(inside.sum(1), 1) - (P * outside).sum(1) / np.maximum(
-        outside.sum(1), 1
-    )
+    contrast = (P * inside).sum(1) / np.maximum(inside.sum(1), 1) - (P * outside).sum(
+        1
+    ) / np.maximum(outside.sum(1), 1)
     return mean, var, contrast
 
 

@@ -1,0 +1,90 @@
+"""Silhouette refinement (no per-frame depth): the region term fixes range along the line of sight,
+and the frame-0-only pipeline stays within a bound on a rendered clip."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from tcidm_core.bench_perception import pose_errors
+from tcidm_core.embodiment import Embodiment
+from tcidm_core.perception.bundle import load_bundle
+from tcidm_core.perception.pipeline import PerceptionSettings, perceive
+from tcidm_core.perception.silhouette import (
+    SUPERSAMPLE,
+    contour_offsets,
+    refine_silhouette,
+    silhouette_mask,
+)
+from tcidm_core.perception.tool_model import ToolModel
+from tcidm_core.registry import load_registry
+from tcidm_core.render import GroundTruth, RenderOptions, render_bundle
+
+# 2 s of the pick at 320x240 without per-frame depth: descent, closing, start of the lift.
+CLIP = {"seed": 2, "width": 320, "height": 240, "start_s": 2.4, "duration_s": 2.0}
+
+
+@pytest.fixture(scope="module")
+def franka() -> Embodiment:
+    return load_registry().create("franka_2f85")
+
+
+@pytest.fixture(scope="module")
+def clip_dir(franka: Embodiment, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    folder = tmp_path_factory.mktemp("silhouette") / "bundle"
+    return render_bundle(franka, folder, RenderOptions(**CLIP))
+
+
+def test_contour_offsets_find_a_disc_edge() -> None:
+    posterior = np.full((100, 100), 0.05, np.float32)
+    cv2.circle(posterior, (50, 50), 20, 0.95, -1)
+    ang = np.linspace(0, 2 * np.pi, 16, endpoint=False)
+    normals = np.column_stack([np.cos(ang), np.sin(ang)])
+    for radius, expected in ((16.0, 4.0), (24.0, -4.0)):
+        own = np.zeros_like(posterior)
+        cv2.circle(own, (50, 50), int(radius), 1.0, -1)
+        mean, var, contrast = contour_offsets(
+            posterior, own, 50 + radius * normals, normals, 1.0, 8
+        )
+        assert np.all(np.abs(mean - expected) < 0.8), (radius, mean)
+        assert np.all(var < 1.0) and np.all(contrast > 0.7)
+
+
+def test_silhouette_recovers_range_along_the_line_of_sight(
+    franka: Embodiment, clip_dir: Path
+) -> None:
+    truth = GroundTruth.load(clip_dir / "ground_truth.npz")
+    camera = load_bundle(clip_dir).camera
+    model = ToolModel(franka, "gripper", float(truth.aperture_m[0]))
+    T_true = truth.T_base_tcp[0]
+    box = (0, 0, camera.width, camera.height)
+    fine = silhouette_mask(model, camera, T_true, box, SUPERSAMPLE).astype(np.float32)
+    cover = cv2.resize(fine, (camera.width, camera.height), interpolation=cv2.INTER_AREA)
+    posterior = (0.05 + 0.9 * cover).astype(np.float32)  # a clean segmentation of the tool
+    los = T_true[:3, 3] - camera.T_base_camera[:3, 3]
+    los /= np.linalg.norm(los)
+    for d in (0.02, -0.02):
+        T0 = T_true.copy()
+        T0[:3, 3] += d * los
+        T, info = refine_silhouette(
+            model, camera, T0, posterior, np.zeros((0, 2)), np.zeros((0, 3))
+        )
+        dp, dr = pose_errors(T[None], T_true[None])
+        assert dp[0] < 1.2 and dr[0] < 1.0, (d, dp[0], dr[0])
+        assert info > 0.1
+
+
+def test_frame0_only_pipeline_stays_within_bounds(franka: Embodiment, clip_dir: Path) -> None:
+    truth = GroundTruth.load(clip_dir / "ground_truth.npz")
+    bundle = dataclasses.replace(load_bundle(clip_dir), relative_depth=None)
+    result = perceive(bundle, franka, PerceptionSettings())
+    dp, dr = pose_errors(result.plan.tools[0].T_base_tcp, truth.T_base_tcp)
+    moved = np.linalg.norm(truth.T_base_tcp[-1, :3, 3] - truth.T_base_tcp[0, :3, 3]) * 100
+    assert moved > 5.0
+    # Measured 1.3 cm / 5.4 deg mean; the edge refinement it replaced gives 3.6 cm here.
+    assert dp.mean() < 2.0 and dp.max() < 5.0, (dp.mean(), dp.max())
+    assert dr.mean() < 7.0, dr.mean()
