@@ -29,7 +29,9 @@ def run_bench(what: str, registry: Registry, args: argparse.Namespace) -> str:
         plot = Path(args.plot)
         plot.parent.mkdir(parents=True, exist_ok=True)
         embodiment = registry.create(args.embodiment, overrides=list(args.set or []))
-        table = run(embodiment, width, height, args.duration, min(args.scenarios, 6), plot)
+        table = run(
+            embodiment, width, height, args.duration, min(args.scenarios, 6), plot, args.condition
+        )
         return f"{table}\nplot of one scenario: {plot}"
     if what in ("pick-place", "gripper-head"):
         from tcidm_core.bench_pick_place import run as run_pick_place

@@ -19,6 +19,7 @@ import cv2
 import numpy as np
 
 from tcidm_core.embodiment import Embodiment
+from tcidm_core.errors import TcidmError
 from tcidm_core.perception.bundle import PlanBundle, load_bundle
 from tcidm_core.perception.pipeline import PerceptionSettings, perceive
 from tcidm_core.render import GroundTruth, RenderOptions, render_bundle
@@ -71,7 +72,12 @@ def run(
     duration_s: float | None = None,
     n_scenarios: int = len(SCENARIOS),
     plot_path: Path | None = None,
+    conditions: list[str] | None = None,
 ) -> str:
+    """The benchmark table; `conditions`: names from CONDITIONS to run (default: all)."""
+    unknown = sorted(set(conditions or []) - set(CONDITIONS))
+    if unknown:
+        raise TcidmError(f"unknown condition(s) {unknown}; valid: {list(CONDITIONS)}")
     rows: list[dict[str, Any]] = []
     plot_data = None
     with tempfile.TemporaryDirectory() as tmp:
@@ -90,6 +96,8 @@ def run(
             bundle = load_bundle(folder)
             gt = GroundTruth.load(folder / "ground_truth.npz")
             for cond_name, cond in CONDITIONS.items():
+                if conditions and cond_name not in conditions:
+                    continue
                 variant = _with_condition(bundle, gt, cond, seed)
                 for method, settings in METHODS.items():
                     if cond is None and settings.solver != "robust":

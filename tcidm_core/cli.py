@@ -435,6 +435,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenarios", type=int, default=6, help="perception: how many (max 6)")
     p.add_argument("--duration", type=float, help="perception: clip length (s; default all)")
     p.add_argument("--plot", default="tcidm_out/bench_perception.png", help="perception: PNG")
+    p.add_argument(
+        "--condition", action="append", help="perception: depth condition(s) only (default: all)"
+    )
     p.add_argument("--scenes", type=int, default=10, help="pick-place, gripper-head: how many")
     p.add_argument(
         "--cache", default="tcidm_out/bench_scenes", help="pick-place: rendered bundles (reused)"
