@@ -78,6 +78,34 @@ class ColourModel:
         return np.clip(lut[_colour_index(rgb)], 0.01, 0.99).astype(np.float32)
 
 
+ROUND = {
+    int(g)
+    for g in (
+        mujoco.mjtGeom.mjGEOM_CYLINDER,
+        mujoco.mjtGeom.mjGEOM_CAPSULE,
+        mujoco.mjtGeom.mjGEOM_SPHERE,
+        mujoco.mjtGeom.mjGEOM_ELLIPSOID,
+    )
+}
+
+
+def _round_outline(gtype: int, size: np.ndarray, n: int = 48) -> np.ndarray:
+    """Points (geom frame, m) whose convex hull is a round geom to within 0.2 % of its radius:
+    rims of 48 points for cylinders, latitude rings for capsules, spheres and ellipsoids."""
+    a = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    ring = np.column_stack([np.cos(a), np.sin(a), np.zeros(n)])
+    if gtype == mujoco.mjtGeom.mjGEOM_CYLINDER:
+        return np.vstack([ring * size[0] + [0, 0, size[1]], ring * size[0] - [0, 0, size[1]]])
+    lat = np.linspace(-np.pi / 2, np.pi / 2, 13)
+    if gtype == mujoco.mjtGeom.mjGEOM_CAPSULE:
+        r, h = size[0], size[1]
+        return np.vstack(
+            [ring * r * np.cos(b) + [0, 0, np.sign(b) * h + r * np.sin(b)] for b in lat]
+        )
+    radii = size if gtype == mujoco.mjtGeom.mjGEOM_ELLIPSOID else np.full(3, size[0])
+    return np.vstack([(ring * np.cos(b) + [0, 0, np.sin(b)]) * radii for b in lat])
+
+
 def silhouette_mask(
     model: ToolModel,
     camera: PinholeCamera,
@@ -86,8 +114,8 @@ def silhouette_mask(
     supersample: int = 1,
 ) -> np.ndarray:
     """The model's exact silhouette (uint8, 0/1) in the pixel box (x0, y0, x1, y1), drawn with
-    `supersample` sub-pixels per pixel: mesh geoms triangle by triangle, primitives as the convex
-    hull of their outline points (exact for boxes, near-exact for round ones)."""
+    `supersample` sub-pixels per pixel: mesh geoms triangle by triangle, boxes as the convex hull
+    of their corners, round geoms as that of dense outlines (`_round_outline`)."""
     x0, y0, x1, y1 = box
     s = supersample
     mask = np.zeros(((y1 - y0) * s, (x1 - x0) * s), np.uint8)
@@ -110,6 +138,10 @@ def silhouette_mask(
             px = sub(verts.astype(np.float64) @ R.T + p)
             if px is not None:
                 cv2.fillPoly(mask, list(px[faces]), 1, shift=2)
+        elif int(m.geom_type[g]) in ROUND:
+            px = sub(_round_outline(int(m.geom_type[g]), m.geom_size[g]) @ R.T + p)
+            if px is not None:
+                cv2.fillConvexPoly(mask, cv2.convexHull(px), 1, shift=2)
         else:
             px = sub(apply(T_base_tcp, model.hulls_tcp[g]))
             if px is not None:
@@ -244,6 +276,83 @@ class SilhouetteOptions:
     min_contrast: float = 0.4
 
 
+@dataclass
+class ContourLines:
+    """The correspondence lines of one pose: contour points (N, 2) px, outward normals (N, 2),
+    their 3D generators (N, 3, base frame), the contour offsets (N,) px and weights (N,) px^-2."""
+
+    uv: np.ndarray
+    normals: np.ndarray
+    X: np.ndarray
+    offset: np.ndarray
+    weight: np.ndarray
+
+
+def contour_lines(
+    model: ToolModel,
+    camera: PinholeCamera,
+    T_base_tcp: np.ndarray,
+    posterior: np.ndarray,
+    step_px: float,
+    options: SilhouetteOptions,
+) -> ContourLines | None:
+    """Correspondence lines (`step_px` apart samples) of the model posed at `T_base_tcp`, read in
+    `posterior`; None when fewer than 20 contour points hit the model."""
+    o = options
+    h, w = posterior.shape
+    uv_all, _ = camera.project(apply(T_base_tcp, model.points_tcp))
+    margin = (o.half + 2) * step_px
+    x0, y0 = np.maximum(np.floor(uv_all.min(0) - margin).astype(int), 0)
+    x1, y1 = np.minimum(np.ceil(uv_all.max(0) + margin).astype(int), [w, h])
+    if x1 - x0 < 4 or y1 - y0 < 4:
+        return None
+    fine = silhouette_mask(model, camera, T_base_tcp, (x0, y0, x1, y1), SUPERSAMPLE)
+    uv, n = contour_points(fine, (x0, y0))
+    if uv.shape[0] < 20:
+        return None
+    pick = np.linspace(0, uv.shape[0] - 1, min(o.points, uv.shape[0])).astype(int)
+    uv, n = uv[pick], n[pick]
+    # 3D points on the silhouette's generators: rays just inside the contour hit the model.
+    p_tcp, _, hit, _ = model.raycast(camera, uv - camera.width / 640.0 * n, T_base_tcp)
+    if hit.sum() < 20:
+        return None
+    own = np.zeros((h, w), np.float32)
+    own[y0:y1, x0:x1] = cv2.resize(
+        fine.astype(np.float32), (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA
+    )
+    mean, var, contrast = contour_offsets(posterior, own, uv[hit], n[hit], step_px, o.half)
+    min_var = o.min_var_px2 * (camera.width / 640.0) ** 2
+    wgt = np.clip(contrast - o.min_contrast, 0.0, None) ** 2 / np.maximum(var, min_var)
+    return ContourLines(uv[hit], n[hit], apply(T_base_tcp, p_tcp[hit]), mean, wgt)
+
+
+def _steps(camera: PinholeCamera, options: SilhouetteOptions) -> list[float]:
+    return [max(0.5, s * camera.width / 640.0) for s in options.steps_px]
+
+
+def contour_bias(
+    model: ToolModel,
+    camera: PinholeCamera,
+    T_base_tcp: np.ndarray,
+    posterior: np.ndarray,
+    options: SilhouetteOptions | None = None,
+) -> tuple[float, ...]:
+    """Weighted mean contour offset (px, outward) at a known pose, per step of the schedule.
+
+    At the true pose the colour boundary still reads slightly outside the geometric silhouette
+    (anti-aliasing, the video codec's chroma blur: about +0.6 px at 640x480 on the rendered
+    bundles); a pose fitted to it would come out too close. Measured once at frame 0."""
+    o = options or SilhouetteOptions()
+    bias = []
+    for step in _steps(camera, o):
+        lines = contour_lines(model, camera, T_base_tcp, posterior, step, o)
+        ok = lines is not None and lines.weight.sum() > 0
+        bias.append(
+            float(np.sum(lines.weight * lines.offset) / lines.weight.sum()) if ok else 0.0  # type: ignore[union-attr]
+        )
+    return tuple(bias)
+
+
 def refine_silhouette(
     model: ToolModel,
     camera: PinholeCamera,
@@ -252,50 +361,29 @@ def refine_silhouette(
     tracks_uv: np.ndarray,
     anchors_tcp: np.ndarray,
     options: SilhouetteOptions | None = None,
+    bias_px: tuple[float, ...] | None = None,
 ) -> tuple[np.ndarray, float]:
     """Refine `T_base_tcp` so that the model's contour sits where the colour `posterior` (H, W)
     puts the tool's boundary, while the tracks (M, 2 px) stay on their anchors (M, 3, TCP frame).
+    `bias_px`: the contour offsets read at the true pose (`contour_bias`), subtracted.
 
     Returns the pose and the mean contour information (1 / variance, px^-2) of the last step: a
     confidence (near 0 when the colours do not separate tool and background).
     """
     o = options or SilhouetteOptions()
     scale = camera.width / 640.0
-    h, w = posterior.shape
     T = T_base_tcp.copy()
     info = 0.0
-    for step in o.steps_px:
-        step = max(0.5, step * scale)
-        uv_all, _ = camera.project(apply(T, model.points_tcp))
-        margin = (o.half + 2) * step
-        x0, y0 = np.maximum(np.floor(uv_all.min(0) - margin).astype(int), 0)
-        x1, y1 = np.minimum(np.ceil(uv_all.max(0) + margin).astype(int), [w, h])
-        if x1 - x0 < 4 or y1 - y0 < 4:
+    for i, step in enumerate(_steps(camera, o)):
+        lines = contour_lines(model, camera, T, posterior, step, o)
+        if lines is None:
             break
-        fine = silhouette_mask(model, camera, T, (x0, y0, x1, y1), SUPERSAMPLE)
-        uv, n = contour_points(fine, (x0, y0))
-        if uv.shape[0] < 20:
-            break
-        pick = np.linspace(0, uv.shape[0] - 1, min(o.points, uv.shape[0])).astype(int)
-        uv, n = uv[pick], n[pick]
-        # 3D points on the silhouette's generators: rays just inside the contour hit the model.
-        p_tcp, _, hit, _ = model.raycast(camera, uv - 1.0 * scale * n, T)
-        if hit.sum() < 20:
-            break
-        uv, n, X = uv[hit], n[hit], apply(T, p_tcp[hit])
-        own = np.zeros((h, w), np.float32)
-        own[y0:y1, x0:x1] = cv2.resize(
-            fine.astype(np.float32), (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA
-        )
-        mean, var, contrast = contour_offsets(posterior, own, uv, n, step, o.half)
-        wgt = np.clip(contrast - o.min_contrast, 0.0, None) ** 2 / np.maximum(
-            var, o.min_var_px2 * scale**2
-        )
-        _, J = projection_jacobian(camera, X, T[:3, 3])
-        Jn = np.einsum("ni,nij->nj", n, J)
-        A = (Jn * wgt[:, None]).T @ Jn
-        b = (Jn * wgt[:, None]).T @ mean
-        info = float(np.mean(wgt))
+        r = lines.offset - (bias_px[i] if bias_px else 0.0)
+        _, J = projection_jacobian(camera, lines.X, T[:3, 3])
+        Jn = np.einsum("ni,nij->nj", lines.normals, J)
+        A = (Jn * lines.weight[:, None]).T @ Jn
+        b = (Jn * lines.weight[:, None]).T @ r
+        info = float(np.mean(lines.weight))
         if anchors_tcp.shape[0]:
             proj, Jt = projection_jacobian(camera, apply(T, anchors_tcp), T[:3, 3])
             e = tracks_uv - proj
@@ -329,11 +417,23 @@ class SilhouetteRefiner:
         self.band_px = band_px * tracker.camera.width / 640.0
         self.rate = rate
         self.colours = ColourModel.from_mask(rgb0, self._mask(tracker, tracker.T), self.band_px)
+        self.bias_px = contour_bias(
+            tracker.model, tracker.camera, tracker.T, self._posterior(tracker, rgb0), self.options
+        )
 
     @staticmethod
     def _mask(tracker: ToolTracker, T: np.ndarray) -> np.ndarray:
         cam = tracker.camera
         return silhouette_mask(tracker.model, cam, T, (0, 0, cam.width, cam.height)) > 0
+
+    def _posterior(
+        self, tracker: ToolTracker, rgb: np.ndarray, colours: ColourModel | None = None
+    ) -> np.ndarray:
+        """The foreground posterior near the tracker's pose (0.5 elsewhere)."""
+        x0, y0, x1, y1 = tracker.roi(margin=2.0 * self.band_px)
+        posterior = np.full(rgb.shape[:2], 0.5, np.float32)
+        posterior[y0:y1, x0:x1] = (colours or self.colours).posterior(rgb[y0:y1, x0:x1])
+        return posterior
 
     def refine(self, tracker: ToolTracker, T_base_tcp: np.ndarray, rgb: np.ndarray) -> np.ndarray:
         """The tracker's pose in this frame (RGB uint8) refined from `T_base_tcp`; the colour
@@ -346,17 +446,15 @@ class SilhouetteRefiner:
         near = dilate(start, self.band_px / 3.0)
         _, bg_now = ColourModel._histograms(rgb, near, self.band_px)
         colours = ColourModel(self.colours.fg, 0.5 * (self.colours.bg + bg_now))
-        x0, y0, x1, y1 = tracker.roi(margin=2.0 * self.band_px)
-        posterior = np.full(rgb.shape[:2], 0.5, np.float32)
-        posterior[y0:y1, x0:x1] = colours.posterior(rgb[y0:y1, x0:x1])
         T, _ = refine_silhouette(
             tracker.model,
             tracker.camera,
             T_base_tcp,
-            posterior,
+            self._posterior(tracker, rgb, colours),
             tracker.uv.astype(np.float64),
             tracker.anchor,
             self.options,
+            self.bias_px,
         )
         self.colours.update(rgb, self._mask(tracker, T), self.band_px, self.rate)
         return T
