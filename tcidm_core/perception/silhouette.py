@@ -53,6 +53,9 @@ class ColourModel:
         rgb: np.ndarray, mask: np.ndarray, band_px: float
     ) -> tuple[np.ndarray, np.ndarray]:
         r = max(1, int(round(band_px)))
+        x, y, w, h = cv2.boundingRect(mask.astype(np.uint8))
+        x0, y0 = max(0, x - r), max(0, y - r)
+        rgb, mask = rgb[y0 : y + h + r, x0 : x + w + r], mask[y0 : y + h + r, x0 : x + w + r]
         kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
         ring = cv2.dilate(mask.astype(np.uint8), kernel).astype(bool) & ~mask
         idx = _colour_index(rgb)
@@ -268,7 +271,7 @@ class SilhouetteOptions:
     """Correspondence-line schedule (px per step, one entry per Gauss-Newton iteration, at 640 px
     width), line half-length in steps, contour points used, and the track term's pixel sigma."""
 
-    steps_px: tuple[float, ...] = (4.0, 2.0, 2.0, 1.0, 1.0, 1.0)
+    steps_px: tuple[float, ...] = (4.0, 2.0, 1.0, 1.0)
     half: int = 8
     points: int = 300
     track_sigma_px: float = 1.0
