@@ -67,6 +67,10 @@ class PerceptionSettings:
             raise ConfigError(
                 f"[perception].depth_mode: {self.depth_mode!r}; valid: {list(DEPTH_MODES)}"
             )
+        if self.frame0_refine not in ("silhouette", "edges"):
+            raise ConfigError(
+                f"[perception].frame0_refine: {self.frame0_refine!r}; valid: ['silhouette', 'edges']"
+            )
         if self.depth_fit not in ("per_frame", "frame0"):
             raise ConfigError(
                 f"[perception].depth_fit: {self.depth_fit!r}; valid: ['per_frame', 'frame0']"

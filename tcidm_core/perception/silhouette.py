@@ -424,10 +424,10 @@ class SilhouetteRefiner:
             tracker.model, tracker.camera, tracker.T, self._posterior(tracker, rgb0), self.options
         )
 
-    @staticmethod
-    def _mask(tracker: ToolTracker, T: np.ndarray) -> np.ndarray:
+    def _mask(self, tracker: ToolTracker, T: np.ndarray) -> np.ndarray:
         cam = tracker.camera
-        return silhouette_mask(tracker.model, cam, T, (0, 0, cam.width, cam.height)) > 0
+        box = (0, 0, cam.width, cam.height)
+        return silhouette_mask(tracker.model, cam, T, box) > 0
 
     def _posterior(
         self, tracker: ToolTracker, rgb: np.ndarray, colours: ColourModel | None = None
@@ -449,15 +449,46 @@ class SilhouetteRefiner:
         near = dilate(start, self.band_px / 3.0)
         _, bg_now = ColourModel._histograms(rgb, near, self.band_px)
         colours = ColourModel(self.colours.fg, 0.5 * (self.colours.bg + bg_now))
-        T, _ = refine_silhouette(
-            tracker.model,
-            tracker.camera,
-            T_base_tcp,
-            self._posterior(tracker, rgb, colours),
-            tracker.uv.astype(np.float64),
-            tracker.anchor,
-            self.options,
-            self.bias_px,
-        )
+        posterior = self._posterior(tracker, rgb, colours)
+        T = T_base_tcp
+        for _ in range(2):
+            T, _ = refine_silhouette(
+                tracker.model,
+                tracker.camera,
+                T,
+                posterior,
+                tracker.uv.astype(np.float64),
+                tracker.anchor,
+                self.options,
+                self.bias_px,
+            )
+            if not self.choose_level(tracker, T, posterior):
+                break
         self.colours.update(rgb, self._mask(tracker, T), self.band_px, self.rate)
         return T
+
+    @staticmethod
+    def choose_level(tracker: ToolTracker, T_base_tcp: np.ndarray, posterior: np.ndarray) -> bool:
+        """Set the tracker's effector level (this one or a neighbour: one level a frame) to the
+        model whose silhouette best explains the posterior: the least -sum(M log P + (1 - M)
+        log(1 - P)) over pixels, with M the level's anti-aliased mask. True if it changed."""
+        if len(tracker.models) < 2:
+            return False
+        x0, y0, x1, y1 = tracker.roi(margin=12.0 * tracker.scale)
+        logp = np.log(posterior[y0:y1, x0:x1].astype(np.float64))
+        log1p = np.log1p(-posterior[y0:y1, x0:x1].astype(np.float64))
+        levels = [i for i in (tracker.level - 1, tracker.level, tracker.level + 1)]
+        levels = [i for i in levels if 0 <= i < len(tracker.models)]
+        cost = []
+        for i in levels:
+            fine = silhouette_mask(
+                tracker.models[i], tracker.camera, T_base_tcp, (x0, y0, x1, y1), 2
+            )
+            M = cv2.resize(
+                fine.astype(np.float64), (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA
+            )
+            cost.append(-float(np.sum(M * logp + (1.0 - M) * log1p)))
+        best = levels[int(np.argmin(cost))]
+        changed = best != tracker.level
+        tracker.level = best
+        return changed
