@@ -269,7 +269,9 @@ def twist_step(T: np.ndarray, delta: np.ndarray) -> np.ndarray:
 @dataclass(frozen=True)
 class SilhouetteOptions:
     """Correspondence-line schedule (px per step, one entry per Gauss-Newton iteration, at 640 px
-    width), line half-length in steps, contour points used, and the track term's pixel sigma."""
+    width), line half-length in steps, contour points used, the track term's pixel sigma, the
+    floor of a line's variance (px^2) and the contrast below which a line carries no weight.
+    Chosen by measurement on the rendered bench bundles (640x480 and 320x240)."""
 
     steps_px: tuple[float, ...] = (4.0, 2.0, 1.0, 1.0)
     half: int = 8
