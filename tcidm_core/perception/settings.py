@@ -41,6 +41,9 @@ class PerceptionSettings:
     max_step_rad: float = 0.15
     min_support: float = 0.35
     """Fraction of the model's pixels the depth must confirm for a refined pose to count."""
+    frame0_refine: str = "silhouette"
+    """Model refinement without per-frame depth: silhouette (region-based, colour histograms
+    along contour normals) or edges (Canny distance transform)."""
     edge_iterations: int = 4
     edge_points: int = 150
     refine_pixels: int = 400
@@ -63,6 +66,10 @@ class PerceptionSettings:
         if self.depth_mode not in DEPTH_MODES:
             raise ConfigError(
                 f"[perception].depth_mode: {self.depth_mode!r}; valid: {list(DEPTH_MODES)}"
+            )
+        if self.frame0_refine not in ("silhouette", "edges"):
+            raise ConfigError(
+                f"[perception].frame0_refine: {self.frame0_refine!r}; valid: ['silhouette', 'edges']"
             )
         if self.depth_fit not in ("per_frame", "frame0"):
             raise ConfigError(
