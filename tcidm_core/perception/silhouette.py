@@ -22,6 +22,7 @@ import mujoco
 import numpy as np
 
 from tcidm_core.camera import PinholeCamera
+from tcidm_core.perception.colour_model import ColourModel
 from tcidm_core.perception.imaging import dilate
 from tcidm_core.perception.rigid import apply
 from tcidm_core.perception.tool_model import ToolModel
@@ -29,56 +30,8 @@ from tcidm_core.perception.tool_model import ToolModel
 if TYPE_CHECKING:
     from tcidm_core.perception.tracker import ToolTracker
 
-BINS = 16
-"""Histogram bins per RGB channel (16^3 colours)."""
 SUPERSAMPLE = 4
 """Model masks are drawn at this many sub-pixels per pixel, so contours are sub-pixel."""
-
-
-def _colour_index(rgb: np.ndarray) -> np.ndarray:
-    """Histogram bin (H, W) int of every pixel of an RGB uint8 image."""
-    q = (rgb.astype(np.int32) * BINS) >> 8
-    return (q[..., 0] * BINS + q[..., 1]) * BINS + q[..., 2]
-
-
-@dataclass
-class ColourModel:
-    """Normalised colour histograms (BINS^3,) of the tool (`fg`) and its surroundings (`bg`)."""
-
-    fg: np.ndarray
-    bg: np.ndarray
-
-    @staticmethod
-    def _histograms(
-        rgb: np.ndarray, mask: np.ndarray, band_px: float
-    ) -> tuple[np.ndarray, np.ndarray]:
-        r = max(1, int(round(band_px)))
-        x, y, w, h = cv2.boundingRect(mask.astype(np.uint8))
-        x0, y0 = max(0, x - r), max(0, y - r)
-        rgb, mask = rgb[y0 : y + h + r, x0 : x + w + r], mask[y0 : y + h + r, x0 : x + w + r]
-        kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
-        ring = cv2.dilate(mask.astype(np.uint8), kernel).astype(bool) & ~mask
-        idx = _colour_index(rgb)
-        n = BINS**3
-        fg = np.bincount(idx[mask], minlength=n).astype(np.float64)
-        bg = np.bincount(idx[ring], minlength=n).astype(np.float64)
-        return fg / max(1.0, fg.sum()), bg / max(1.0, bg.sum())
-
-    @classmethod
-    def from_mask(cls, rgb: np.ndarray, mask: np.ndarray, band_px: float) -> ColourModel:
-        """Histograms of the pixels in `mask` (H, W) bool and of a `band_px` ring around it."""
-        return cls(*cls._histograms(rgb, mask, band_px))
-
-    def update(self, rgb: np.ndarray, mask: np.ndarray, band_px: float, rate: float) -> None:
-        """Blend in this frame's histograms (exponential forgetting with `rate` in [0, 1])."""
-        fg, bg = self._histograms(rgb, mask, band_px)
-        self.fg = (1.0 - rate) * self.fg + rate * fg
-        self.bg = (1.0 - rate) * self.bg + rate * bg
-
-    def posterior(self, rgb: np.ndarray) -> np.ndarray:
-        """P(tool | colour) per pixel (H, W) float32, equal priors, clipped to [0.01, 0.99]."""
-        lut = (self.fg + 1e-6) / (self.fg + self.bg + 2e-6)
-        return np.clip(lut[_colour_index(rgb)], 0.01, 0.99).astype(np.float32)
 
 
 ROUND = {
@@ -449,7 +402,7 @@ class SilhouetteRefiner:
         moves, and colours neither histogram knows would read as an even 0.5."""
         start = self._mask(tracker, T_base_tcp)
         near = dilate(start, self.band_px / 3.0)
-        _, bg_now = ColourModel._histograms(rgb, near, self.band_px)
+        _, bg_now = ColourModel.histograms(rgb, near, self.band_px)
         colours = ColourModel(self.colours.fg, 0.5 * (self.colours.bg + bg_now))
         posterior = self._posterior(tracker, rgb, colours)
         T = T_base_tcp
