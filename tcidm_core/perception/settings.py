@@ -36,11 +36,20 @@ class PerceptionSettings:
     """Model-mask erosion before depth look-ups in refinement (learned depth smears at edges)."""
     track_weight: float = 0.1
     """Weight of the tracks against the model residuals (depth or edges) in refinement."""
+    prior_m: float = 0.01
+    prior_rad: float = 0.05
+    """Standard deviations (m, rad) of the refinement's prior about the constant-velocity
+    prediction: weak against a well-seen tool, it holds what an occluded one leaves free."""
     max_step_m: float = 0.02
     """Largest plausible TCP change from the constant-velocity prediction in one frame (m)."""
     max_step_rad: float = 0.15
     min_support: float = 0.35
     """Fraction of the model's pixels the depth must confirm for a refined pose to count."""
+    max_support_drop: float = 0.1
+    """Largest drop of a confirmed pose's support below its running level (of recent frames)."""
+    restart_m: float = 0.01
+    restart_rad: float = 0.1
+    """Offsets (m, rad) of the re-acquisition starts about the prediction."""
     edge_iterations: int = 4
     edge_points: int = 150
     refine_pixels: int = 400

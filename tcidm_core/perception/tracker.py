@@ -3,6 +3,8 @@ against depth or image edges, and the articulated effector fit."""
 
 from __future__ import annotations
 
+import itertools
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import cv2
@@ -10,7 +12,7 @@ import numpy as np
 
 from tcidm_core.camera import PinholeCamera
 from tcidm_core.errors import ToolNotVisibleError
-from tcidm_core.perception.imaging import erode, sample_at
+from tcidm_core.perception.imaging import dilate, erode, sample_at
 from tcidm_core.perception.rigid import (
     apply,
     ransac_kabsch,
@@ -69,6 +71,8 @@ class ToolTracker:
         self.uv = np.zeros((0, 2), np.float32)
         self.mask0: np.ndarray | None = None
         self.support = 0.0
+        self.support_ref = 1.0
+        """Running level (EMA) of the confirmed poses' support."""
         self.unconfirmed = 0
         self.anchor = np.zeros((0, 3))
         self.T_prev: np.ndarray | None = None
@@ -94,7 +98,8 @@ class ToolTracker:
 
         Pixels: where any level's moving parts (fingers) project. Each level costs, per pixel,
         min(|z_model - z|, tau) where it covers the pixel, and tau where it does not although
-        another level explains the pixel within tau. Returns True if the level changed.
+        another level explains the pixel within tau. On a tie (the fingers hidden) the level
+        stays. Returns True if the level changed.
         """
         if self.finger_samples.shape[0] == 0:
             return False
@@ -119,7 +124,7 @@ class ToolTracker:
         total = cost.sum(axis=1)
         # Fingers move at most ~150 mm/s (2F-85): one level (~11 mm) per frame at 30 fps.
         near = [
-            i for i in (self.level - 1, self.level, self.level + 1) if 0 <= i < len(self.models)
+            i for i in (self.level, self.level - 1, self.level + 1) if 0 <= i < len(self.models)
         ]
         best = min(near, key=lambda i: total[i])
         changed = best != self.level
@@ -151,24 +156,46 @@ class ToolTracker:
     # -------------------------------------------------------------------- masks and seeding
     def visible_mask(self, T: np.ndarray, depth: np.ndarray | None) -> np.ndarray:
         """Model silhouette at pose T, minus pixels where measured depth shows an occluder."""
+        return self._visibility(T, depth)[0]
+
+    def _visibility(
+        self, T: np.ndarray, depth: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(visible, occluded) pixel masks of the model at pose T: occluded where the measured
+        depth lies more than 15 mm in front of the model's surface."""
         mask = self.model.mask(self.camera, T)
+        occluded_px = np.zeros_like(mask)
         if depth is None:
-            return mask
+            return mask, occluded_px
         ys, xs = np.nonzero(mask)
         uv = np.column_stack([xs, ys]).astype(np.float64)
         _, z_model, hit, _ = self.model.raycast(self.camera, uv, T)
         z_obs = depth[ys, xs]
         occluded = hit & (z_obs > 0) & (z_obs < z_model - 0.015)
         mask[ys[occluded | ~hit], xs[occluded | ~hit]] = False
-        return mask
+        occluded_px[ys[occluded], xs[occluded]] = True
+        return mask, occluded_px
 
     def reseed(self, gray: np.ndarray, T: np.ndarray, depth: np.ndarray | None) -> None:
+        """Drop the tracks next to an occluder, then add corners inside the eroded visible mask.
+
+        A Lucas-Kanade window that straddles an occluder's edge follows the edge, not the tool,
+        and the forward-backward check does not notice: tracks within one window of occluded
+        model pixels go, and no new ones start there.
+        """
+        visible, occluded = self._visibility(T, depth)
+        if occluded.any() and self.uv.shape[0]:
+            near = dilate(occluded, _LK_WINDOW // 2 + 1)
+            self._drop_outliers(np.flatnonzero(~sample_at(near, self.uv.astype(np.float64))))
         need = self.settings.max_points - self.uv.shape[0]
         if need < self.settings.max_points // 4:
             return
-        visible = self.mask0 if self.mask0 is not None else self.visible_mask(T, depth)
-        self.mask0 = None  # the frame-0 mask (possibly from a segmenter) seeds frame 0 only
+        if self.mask0 is not None:
+            visible = self.mask0  # the frame-0 mask (possibly from a segmenter) seeds frame 0 only
+            self.mask0 = None
         mask = erode(visible, self.settings.edge_margin_px * self.scale)
+        if occluded.any():
+            mask &= ~dilate(occluded, _LK_WINDOW // 2 + 1)
         block = np.zeros_like(mask)
         for u, v in self.uv:
             cv2.circle(block.view(np.uint8), (int(u), int(v)), int(5 * self.scale) + 1, 1, -1)
@@ -371,19 +398,27 @@ class ToolTracker:
         self.uv = self.uv[keep]
         self.anchor = self.anchor[keep]
 
-    def refine(self, T: np.ndarray, depth: np.ndarray) -> tuple[np.ndarray, float]:
+    def refine(
+        self, T: np.ndarray, depth: np.ndarray, prior: np.ndarray | None = None
+    ) -> tuple[np.ndarray, float]:
         """Model-based refinement against the depth of this frame (Gauss-Newton on SE(3)).
 
         Residuals: point-to-plane distances between the measured surface and the tool model along
         camera rays (projective ICP: fixes depth and rotation), plus the 3D tracks against their
-        anchors (they pin the sliding directions that a box-like model leaves free). Linearised
-        about the TCP so that rotation and translation stay decoupled. Returns the pose and the
-        RMS point-to-plane residual (m).
+        anchors (they pin the sliding directions that a box-like model leaves free), plus a weak
+        motion prior pulling towards `prior` (the predicted pose), which holds the directions that
+        the visible part leaves free under occlusion. Linearised about the TCP so that rotation
+        and translation stay decoupled. Returns the pose and the RMS point-to-plane residual (m).
         """
         s = self.settings
         self.support = 0.0
         mask = erode(self.model.mask(self.camera, T), s.refine_margin_px * self.scale)
         ys, xs = np.nonzero(mask)
+        # Sample only pixels not plainly occluded: depth more than 2 cm in front of the model's
+        # nearest point is an occluder (or invalid), and would waste the pixel budget.
+        _, z_model = self.camera.project(apply(T, self.model.points_tcp))
+        front = depth[ys, xs] > float(z_model.min()) - 0.02
+        ys, xs = ys[front], xs[front]
         if ys.size < 30:
             return T, np.nan
         pick = self.rng.choice(ys.size, min(s.refine_pixels, ys.size), replace=False)
@@ -428,10 +463,16 @@ class ToolTracker:
                     Jk = np.hstack([np.eye(3), -Dx])
                     A += wt[k] * Jk.T @ Jk
                     b += wt[k] * Jk.T @ e[k]
+            if prior is not None:
+                A, b = _add_prior(A, b, T, prior, s)
             T, converged = _gauss_newton_step(T, A, b)
             if converged:
                 break
         return T, rms
+
+
+_LK_WINDOW = 21
+"""Lucas-Kanade window side (px)."""
 
 
 def _lucas_kanade(a: np.ndarray, b: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -442,11 +483,23 @@ def _lucas_kanade(a: np.ndarray, b: np.ndarray, p: np.ndarray) -> tuple[np.ndarr
         b,
         p,
         None,
-        winSize=(21, 21),
+        winSize=(_LK_WINDOW, _LK_WINDOW),
         maxLevel=3,
         criteria=crit,  # type: ignore[call-overload]
     )
     return q, status
+
+
+def _add_prior(
+    A: np.ndarray, b: np.ndarray, T: np.ndarray, prior: np.ndarray, s: PerceptionSettings
+) -> tuple[np.ndarray, np.ndarray]:
+    """Add to the normal equations a Gaussian prior on the pose about `prior` (TCP position and
+    base-frame rotation vector, standard deviations `s.prior_m`, `s.prior_rad`), scaled to the
+    depth residuals' robust scale (3 mm)."""
+    rvec, _ = cv2.Rodrigues(T[:3, :3] @ prior[:3, :3].T)
+    dev = np.concatenate([T[:3, 3] - prior[:3, 3], rvec.ravel()])
+    L = np.diag([(0.003 / s.prior_m) ** 2] * 3 + [(0.003 / s.prior_rad) ** 2] * 3)
+    return A + L, b - L @ dev
 
 
 def _gauss_newton_step(T: np.ndarray, A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, bool]:
@@ -467,35 +520,71 @@ def refine_multistart(
     tr: ToolTracker, T_tracks: np.ndarray | None, depth: np.ndarray, settings: PerceptionSettings
 ) -> tuple[np.ndarray, bool, float]:
     """Model refinement from the track solve; when that result is doubtful (little support or
-    an implausible jump), also from the motion prediction, keeping the better-supported one.
+    an implausible jump), also from the motion prediction. Without a track solve (the tracks
+    died, e.g. behind an occluder) also from the last pose (the tool may have stopped), and
+    while nothing is confirmed from poses about the prediction turned by `restart_rad` and moved
+    by `restart_m`. Keeps the best-supported plausible result.
 
-    Returns (pose, confirmed, residual m). An unconfirmed pose is the motion prediction.
+    The refinement's motion prior is the prediction (the last pose for the hold start): it holds
+    what an occluded tool's visible part leaves free. Returns (pose, confirmed, residual m). An
+    unconfirmed pose is the motion prediction.
     """
     T_pred = tr.predict()
     level = tr.level
+    min_support = max(settings.min_support, tr.support_ref - settings.max_support_drop)
     best: tuple[float, np.ndarray, float, int] | None = None
-    for start in [T for T in (T_tracks, T_pred) if T is not None]:
+    starts = [(T_tracks, T_pred)] if T_tracks is not None else [(T_pred, T_pred), (tr.T, tr.T)]
+    if T_tracks is not None:
+        starts.append((T_pred, T_pred))
+    restarts = ((T, T_pred) for T in _perturbed(T_pred, settings))
+    for k, (start, prior) in enumerate(itertools.chain(starts, restarts)):
+        if k >= len(starts) and best is not None and best[0] >= 0:
+            break  # the restarts are for re-acquisition only
         tr.level = level
-        T, res = tr.refine(start, depth)
+        T, res = tr.refine(start, depth, prior)
+        support = tr.support
         if tr.choose_level(T, depth):
-            T, res = tr.refine(T, depth)
+            T_lvl, res_lvl = tr.refine(T, depth, prior)
+            if tr.support >= support:
+                T, res = T_lvl, res_lvl
+            else:  # the new opening explains the depth worse: keep the old one
+                tr.level, tr.opening_fit_m, tr.support = level, None, support
         good = (
             np.isfinite(res)
             and res < 0.01
-            and tr.support >= settings.min_support
+            and tr.support >= min_support
             and _plausible_step(T_pred, T, settings)
         )
         score = tr.support if good else -1.0
         if best is None or score > best[0]:
             best = (score, T, float(res), tr.level)
-        if good and tr.support >= 0.6:
-            break  # confidently confirmed: no second start needed
+        if good and tr.support >= 0.6 and T_tracks is not None:
+            break  # confidently confirmed from the tracks: no second start needed
     assert best is not None
     score, T, res, tr.level = best
     if score < 0:
         tr.level = level
         return T_pred, False, res
+    tr.support_ref += 0.2 * (score - tr.support_ref)
     return T, True, res
+
+
+def _perturbed(T: np.ndarray, settings: PerceptionSettings) -> Iterator[np.ndarray]:
+    """`T` turned by +-`restart_rad` about each TCP axis, then moved by +-`restart_m` along each
+    base axis."""
+    for axis in range(3):
+        for sign in (1.0, -1.0):
+            rvec = np.zeros(3)
+            rvec[axis] = sign * settings.restart_rad
+            dR, _ = cv2.Rodrigues(T[:3, :3] @ rvec)
+            Tp = T.copy()
+            Tp[:3, :3] = dR @ T[:3, :3]
+            yield Tp
+    for axis in range(3):
+        for sign in (1.0, -1.0):
+            Tp = T.copy()
+            Tp[axis, 3] += sign * settings.restart_m
+            yield Tp
 
 
 def _plausible_step(T_pred: np.ndarray, T: np.ndarray, settings: PerceptionSettings) -> bool:
