@@ -158,9 +158,7 @@ class ToolTracker:
         """Model silhouette at pose T, minus pixels where measured depth shows an occluder."""
         return self._visibility(T, depth)[0]
 
-    def _visibility(
-        self, T: np.ndarray, depth: np.ndarray | None
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def _visibility(self, T: np.ndarray, depth: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
         """(visible, occluded) pixel masks of the model at pose T: occluded where the measured
         depth lies more than 15 mm in front of the model's surface."""
         mask = self.model.mask(self.camera, T)
