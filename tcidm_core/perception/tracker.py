@@ -71,8 +71,8 @@ class ToolTracker:
         self.uv = np.zeros((0, 2), np.float32)
         self.mask0: np.ndarray | None = None
         self.support = 0.0
-        self.support_ref = 1.0
-        """Running level (EMA) of the confirmed poses' support."""
+        self.support_ref: float | None = None
+        """Running level (EMA) of the confirmed poses' support; None before the first."""
         self.unconfirmed = 0
         self.anchor = np.zeros((0, 3))
         self.T_prev: np.ndarray | None = None
@@ -159,8 +159,9 @@ class ToolTracker:
         return self._visibility(T, depth)[0]
 
     def _visibility(self, T: np.ndarray, depth: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-        """(visible, occluded) pixel masks of the model at pose T: occluded where the measured
-        depth lies more than 15 mm in front of the model's surface."""
+        """(visible, occluder) pixel masks of the model at pose T. Not visible: the measured depth
+        lies more than 15 mm in front of the model's surface (an occluder, a held object or
+        another part of the tool); occluder: more than 2 cm in front of the whole tool."""
         mask = self.model.mask(self.camera, T)
         occluded_px = np.zeros_like(mask)
         if depth is None:
@@ -171,7 +172,9 @@ class ToolTracker:
         z_obs = depth[ys, xs]
         occluded = hit & (z_obs > 0) & (z_obs < z_model - 0.015)
         mask[ys[occluded | ~hit], xs[occluded | ~hit]] = False
-        occluded_px[ys[occluded], xs[occluded]] = True
+        z_near = float(z_model[hit].min()) if hit.any() else 0.0
+        before = occluded & (z_obs < z_near - 0.02)
+        occluded_px[ys[before], xs[before]] = True
         return mask, occluded_px
 
     def reseed(self, gray: np.ndarray, T: np.ndarray, depth: np.ndarray | None) -> None:
@@ -529,7 +532,9 @@ def refine_multistart(
     """
     T_pred = tr.predict()
     level = tr.level
-    min_support = max(settings.min_support, tr.support_ref - settings.max_support_drop)
+    min_support = settings.min_support
+    if tr.support_ref is not None:
+        min_support = max(min_support, tr.support_ref - settings.max_support_drop)
     best: tuple[float, np.ndarray, float, int] | None = None
     starts = [(T_tracks, T_pred)] if T_tracks is not None else [(T_pred, T_pred), (tr.T, tr.T)]
     if T_tracks is not None:
@@ -543,7 +548,7 @@ def refine_multistart(
         support = tr.support
         if tr.choose_level(T, depth):
             T_lvl, res_lvl = tr.refine(T, depth, prior)
-            if tr.support >= support:
+            if tr.support >= support - 0.02:  # within the support's frame-to-frame noise
                 T, res = T_lvl, res_lvl
             else:  # the new opening explains the depth worse: keep the old one
                 tr.level, tr.opening_fit_m, tr.support = level, None, support
@@ -563,7 +568,8 @@ def refine_multistart(
     if score < 0:
         tr.level = level
         return T_pred, False, res
-    tr.support_ref += 0.2 * (score - tr.support_ref)
+    ref = score if tr.support_ref is None else tr.support_ref
+    tr.support_ref = ref + 0.2 * (score - ref)
     return T, True, res
 
 
