@@ -50,6 +50,9 @@ class PerceptionSettings:
     restart_m: float = 0.01
     restart_rad: float = 0.1
     """Offsets (m, rad) of the re-acquisition starts about the prediction."""
+    restart_every: int = 3
+    """While the tool is lost, the re-acquisition starts run on every n-th frame (they cost 12
+    refinements each time)."""
     frame0_refine: str = "silhouette"
     """Model refinement without per-frame depth: silhouette (region-based, colour histograms
     along contour normals) or edges (Canny distance transform)."""
@@ -75,6 +78,10 @@ class PerceptionSettings:
         if self.depth_mode not in DEPTH_MODES:
             raise ConfigError(
                 f"[perception].depth_mode: {self.depth_mode!r}; valid: {list(DEPTH_MODES)}"
+            )
+        if self.restart_every < 1:
+            raise ConfigError(
+                f"[perception].restart_every: {self.restart_every!r}; expected an integer >= 1"
             )
         if self.frame0_refine not in ("silhouette", "edges"):
             raise ConfigError(

@@ -523,8 +523,9 @@ def refine_multistart(
     """Model refinement from the track solve; when that result is doubtful (little support or
     an implausible jump), also from the motion prediction. Without a track solve (the tracks
     died, e.g. behind an occluder) also from the last pose (the tool may have stopped), and
-    while nothing is confirmed from poses about the prediction turned by `restart_rad` and moved
-    by `restart_m`. Keeps the best-supported plausible result.
+    while nothing is confirmed (on every `restart_every`-th lost frame) from poses about the
+    prediction turned by `restart_rad` and moved by `restart_m`. Keeps the best-supported
+    plausible result.
 
     The refinement's motion prior is the prediction (the last pose for the hold start): it holds
     what an occluded tool's visible part leaves free. Returns (pose, confirmed, residual m). An
@@ -539,7 +540,8 @@ def refine_multistart(
     starts = [(T_tracks, T_pred)] if T_tracks is not None else [(T_pred, T_pred), (tr.T, tr.T)]
     if T_tracks is not None:
         starts.append((T_pred, T_pred))
-    restarts = ((T, T_pred) for T in _perturbed(T_pred, settings))
+    search = tr.unconfirmed % settings.restart_every == 0  # 12 refinements: not every lost frame
+    restarts = ((T, T_pred) for T in _perturbed(T_pred, settings) if search)
     for k, (start, prior) in enumerate(itertools.chain(starts, restarts)):
         if k >= len(starts) and best is not None and best[0] >= 0:
             break  # the restarts are for re-acquisition only
