@@ -116,8 +116,9 @@ class ToolTracker:
             return False
         z = sample_at(depth, uv)
         err = np.full((len(self.models), uv.shape[0]), np.inf)
-        for row, model in enumerate(self.models):
-            _, z_mod, hit, _ = model.raycast(self.camera, uv, T)
+        # Levels beyond +-2 cannot win (one level per frame) nor enter the sub-level parabola.
+        for row in range(max(0, self.level - 2), min(len(self.models), self.level + 3)):
+            _, z_mod, hit, _ = self.models[row].raycast(self.camera, uv, T)
             err[row, hit] = np.abs(z_mod[hit] - z[hit])
         explained = (err < tau).any(axis=0)
         cost = np.where(np.isfinite(err), np.minimum(err, tau), np.where(explained, tau, 0.0))
@@ -158,23 +159,36 @@ class ToolTracker:
         """Model silhouette at pose T, minus pixels where measured depth shows an occluder."""
         return self._visibility(T, depth)[0]
 
-    def _visibility(self, T: np.ndarray, depth: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    def _visibility(
+        self, T: np.ndarray, depth: np.ndarray | None, stride: int = 1
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(visible, occluder) pixel masks of the model at pose T. Not visible: the measured depth
         lies more than 15 mm in front of the model's surface (an occluder, a held object or
-        another part of the tool); occluder: more than 2 cm in front of the whole tool."""
+        another part of the tool); occluder: more than 2 cm in front of the whole tool. Rays are
+        cast on every `stride`-th pixel in each direction; the others take their cell's answer."""
         mask = self.model.mask(self.camera, T)
         occluded_px = np.zeros_like(mask)
-        if depth is None:
+        if depth is None or not mask.any():
             return mask, occluded_px
-        ys, xs = np.nonzero(mask)
-        uv = np.column_stack([xs, ys]).astype(np.float64)
+        x, y, w, h = cv2.boundingRect(mask.view(np.uint8))
+        crop = mask[y : y + h, x : x + w]
+        ys, xs = np.nonzero(crop[::stride, ::stride])
+        uv = np.column_stack([xs * stride + x, ys * stride + y]).astype(np.float64)
         _, z_model, hit, _ = self.model.raycast(self.camera, uv, T)
-        z_obs = depth[ys, xs]
+        z_obs = depth[uv[:, 1].astype(int), uv[:, 0].astype(int)]
         occluded = hit & (z_obs > 0) & (z_obs < z_model - 0.015)
-        mask[ys[occluded | ~hit], xs[occluded | ~hit]] = False
         z_near = float(z_model[hit].min()) if hit.any() else 0.0
         before = occluded & (z_obs < z_near - 0.02)
-        occluded_px[ys[before], xs[before]] = True
+        cells = (-(-h // stride), -(-w // stride))
+        seen, front = np.zeros(cells, bool), np.zeros(cells, bool)
+        seen[ys[hit & ~occluded], xs[hit & ~occluded]] = True
+        front[ys[before], xs[before]] = True
+        up = (slice(0, h), slice(0, w))
+        if stride > 1:
+            seen = seen.repeat(stride, 0).repeat(stride, 1)
+            front = front.repeat(stride, 0).repeat(stride, 1)
+        occluded_px[y : y + h, x : x + w] = crop & front[up]
+        mask[y : y + h, x : x + w] = crop & seen[up]  # crop is a view of mask: last
         return mask, occluded_px
 
     def reseed(self, gray: np.ndarray, T: np.ndarray, depth: np.ndarray | None) -> None:
@@ -184,7 +198,7 @@ class ToolTracker:
         and the forward-backward check does not notice: tracks within one window of occluded
         model pixels go, and no new ones start there.
         """
-        visible, occluded = self._visibility(T, depth)
+        visible, occluded = self._visibility(T, depth, stride=max(1, round(2 * self.scale)))
         if occluded.any() and self.uv.shape[0]:
             near = dilate(occluded, _LK_WINDOW // 2 + 1)
             self._drop_outliers(np.flatnonzero(~sample_at(near, self.uv.astype(np.float64))))
@@ -203,17 +217,21 @@ class ToolTracker:
         allowed = (mask & ~block).astype(np.uint8)
         if allowed.sum() < 10:
             return
+        x, y, w, h = cv2.boundingRect(allowed)
+        pad = 8  # corner scores (Sobel + 5 px block + 3x3 maxima) read the neighbourhood
+        x0, y0 = max(0, x - pad), max(0, y - pad)
+        x1, y1 = min(gray.shape[1], x + w + pad), min(gray.shape[0], y + h + pad)
         corners = cv2.goodFeaturesToTrack(
-            gray,
+            gray[y0:y1, x0:x1],
             maxCorners=need,
             qualityLevel=0.005,
             minDistance=max(2.0, 4 * self.scale),
-            mask=allowed,
+            mask=allowed[y0:y1, x0:x1],
             blockSize=5,
         )
         if corners is None:
             return
-        uv = corners.reshape(-1, 2).astype(np.float64)
+        uv = corners.reshape(-1, 2).astype(np.float64) + [x0, y0]
         p_tcp, _, hit, _ = self.model.raycast(self.camera, uv, T)
         if depth is not None:
             z = sample_at(depth, uv)
@@ -457,13 +475,13 @@ class ToolTracker:
                 e = x_trk - (d + c)
                 wt = np.minimum(1.0, 0.004 / np.maximum(np.linalg.norm(e, axis=1), 1e-9))
                 wt *= s.track_weight * ok.sum() / max(1, a_trk.shape[0]) / 3.0
-                for k in range(a_trk.shape[0]):
-                    Dx = np.array(
-                        [[0, -d[k, 2], d[k, 1]], [d[k, 2], 0, -d[k, 0]], [-d[k, 1], d[k, 0], 0]]
-                    )
-                    Jk = np.hstack([np.eye(3), -Dx])
-                    A += wt[k] * Jk.T @ Jk
-                    b += wt[k] * Jk.T @ e[k]
+                Jk = np.zeros((d.shape[0], 3, 6))  # d(x)/d(v, w) = [I, -[d]x]
+                Jk[:, [0, 1, 2], [0, 1, 2]] = 1.0
+                Jk[:, 0, 4], Jk[:, 0, 5] = d[:, 2], -d[:, 1]
+                Jk[:, 1, 3], Jk[:, 1, 5] = -d[:, 2], d[:, 0]
+                Jk[:, 2, 3], Jk[:, 2, 4] = d[:, 1], -d[:, 0]
+                A += np.einsum("n,nij,nik->jk", wt, Jk, Jk)
+                b += np.einsum("n,nij,ni->j", wt, Jk, e)
             if prior is not None:
                 A, b = _add_prior(A, b, T, prior, s)
             T, converged = _gauss_newton_step(T, A, b)
