@@ -123,6 +123,8 @@ def test_fused_aperture_takes_levels_from_the_image_and_timing_from_depth() -> N
     score = score_aperture(fused, truth, 0.085)
     assert score.max_event_error <= 1 and score.spurious_events == 0, score
     assert np.abs(fused - truth)[75:130].max() < 0.03  # the learned level, not the geometric
+    # Blind while holding (140-160): the geometric head shifted by the held level difference.
+    assert np.abs(fused - truth)[142:158].mean() < 0.03
     with pytest.raises(ValueError, match="shapes differ"):
         fuse_apertures(learned, geometric[:-1], visibility)
 

@@ -10,8 +10,11 @@ The two heads fail in complementary ways:
   biased by several millimetres (held objects and depth smear pull the fingers' fit).
 
 Fused aperture: a complementary filter (the low frequencies from the learned head, the changes
-from the geometric one) where the closing axis is visible, and the geometric head alone where it
-is not, blended by a smoothstep of the visibility.
+from the geometric one) where the closing axis is visible; where it is not, the geometric head
+shifted by its level difference to the learned head at the last frames where both were steady and
+the axis was seen (`held_offset`: a held cube biases the geometric fit, and the offset removes
+that bias, so a blind release crosses the mid-level on time). A smoothstep of the visibility
+blends the two.
 """
 
 from __future__ import annotations
@@ -21,8 +24,12 @@ import numpy as np
 
 from tcidm_core.camera import PinholeCamera
 
-SIGMA_FRAMES = 5.0
+SIGMA_FRAMES = 3.0
 """Crossover of the complementary filter (Gaussian sigma, frames)."""
+STEADY_TOL = 0.03
+"""Largest deviation of a head from its own 3-frame smoothing for that frame to count as steady."""
+OFFSET_FRAMES = 15
+"""Trusted frames whose median level difference gives the held offset."""
 BLIND_BELOW = 0.6
 SEEN_ABOVE = 0.8
 """Closing-axis visibility below which the learned head is ignored, above which it is trusted."""
@@ -63,6 +70,26 @@ def fuse_apertures(
             f"{geometric.shape}, visibility {np.shape(visibility)}"
         )
     complementary = smooth(learned, sigma_frames) + geometric - smooth(geometric, sigma_frames)
+    blind = geometric + held_offset(learned, geometric, visibility)
     x = np.clip((np.asarray(visibility) - BLIND_BELOW) / (SEEN_ABOVE - BLIND_BELOW), 0.0, 1.0)
     w = x * x * (3.0 - 2.0 * x)
-    return np.clip(w * complementary + (1.0 - w) * geometric, 0.0, 1.0)
+    return np.clip(w * complementary + (1.0 - w) * blind, 0.0, 1.0)
+
+
+def held_offset(learned: np.ndarray, geometric: np.ndarray, visibility: np.ndarray) -> np.ndarray:
+    """(N,) learned minus geometric aperture: the median over the last `OFFSET_FRAMES` trusted
+    frames up to each frame (trusted: the closing axis seen, visibility >= `SEEN_ABOVE`, and both
+    heads steady), held through the untrusted frames after them; before the first trusted frames,
+    theirs; zero without any."""
+    learned = np.asarray(learned, dtype=np.float64)
+    geometric = np.asarray(geometric, dtype=np.float64)
+    steady = (np.abs(learned - smooth(learned, 3.0)) < STEADY_TOL) & (
+        np.abs(geometric - smooth(geometric, 3.0)) < STEADY_TOL
+    )
+    trusted = np.flatnonzero(steady & (np.asarray(visibility) >= SEEN_ABOVE))
+    if trusted.size == 0:
+        return np.zeros_like(learned)
+    diff = (learned - geometric)[trusted]
+    last = np.searchsorted(trusted, np.arange(learned.size), side="right")  # trusted frames <= t
+    end = np.maximum(last, min(OFFSET_FRAMES, trusted.size))
+    return np.array([np.median(diff[max(0, e - OFFSET_FRAMES) : e]) for e in end])
