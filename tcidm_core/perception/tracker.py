@@ -159,36 +159,24 @@ class ToolTracker:
         """Model silhouette at pose T, minus pixels where measured depth shows an occluder."""
         return self._visibility(T, depth)[0]
 
-    def _visibility(
-        self, T: np.ndarray, depth: np.ndarray | None, stride: int = 1
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def _visibility(self, T: np.ndarray, depth: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
         """(visible, occluder) pixel masks of the model at pose T. Not visible: the measured depth
         lies more than 15 mm in front of the model's surface (an occluder, a held object or
-        another part of the tool); occluder: more than 2 cm in front of the whole tool. Rays are
-        cast on every `stride`-th pixel in each direction; the others take their cell's answer."""
+        another part of the tool); occluder: more than 2 cm in front of the whole tool."""
         mask = self.model.mask(self.camera, T)
         occluded_px = np.zeros_like(mask)
         if depth is None or not mask.any():
             return mask, occluded_px
         x, y, w, h = cv2.boundingRect(mask.view(np.uint8))
-        crop = mask[y : y + h, x : x + w]
-        ys, xs = np.nonzero(crop[::stride, ::stride])
-        uv = np.column_stack([xs * stride + x, ys * stride + y]).astype(np.float64)
+        ys, xs = np.nonzero(mask[y : y + h, x : x + w])  # rays only inside the tool's box
+        uv = np.column_stack([xs + x, ys + y]).astype(np.float64)
         _, z_model, hit, _ = self.model.raycast(self.camera, uv, T)
-        z_obs = depth[uv[:, 1].astype(int), uv[:, 0].astype(int)]
+        z_obs = depth[ys + y, xs + x]
         occluded = hit & (z_obs > 0) & (z_obs < z_model - 0.015)
         z_near = float(z_model[hit].min()) if hit.any() else 0.0
         before = occluded & (z_obs < z_near - 0.02)
-        cells = (-(-h // stride), -(-w // stride))
-        seen, front = np.zeros(cells, bool), np.zeros(cells, bool)
-        seen[ys[hit & ~occluded], xs[hit & ~occluded]] = True
-        front[ys[before], xs[before]] = True
-        up = (slice(0, h), slice(0, w))
-        if stride > 1:
-            seen = seen.repeat(stride, 0).repeat(stride, 1)
-            front = front.repeat(stride, 0).repeat(stride, 1)
-        occluded_px[y : y + h, x : x + w] = crop & front[up]
-        mask[y : y + h, x : x + w] = crop & seen[up]  # crop is a view of mask: last
+        mask[ys[occluded | ~hit] + y, xs[occluded | ~hit] + x] = False
+        occluded_px[ys[before] + y, xs[before] + x] = True
         return mask, occluded_px
 
     def reseed(self, gray: np.ndarray, T: np.ndarray, depth: np.ndarray | None) -> None:
@@ -198,7 +186,7 @@ class ToolTracker:
         and the forward-backward check does not notice: tracks within one window of occluded
         model pixels go, and no new ones start there.
         """
-        visible, occluded = self._visibility(T, depth, stride=max(1, round(2 * self.scale)))
+        visible, occluded = self._visibility(T, depth)
         if occluded.any() and self.uv.shape[0]:
             near = dilate(occluded, _LK_WINDOW // 2 + 1)
             self._drop_outliers(np.flatnonzero(~sample_at(near, self.uv.astype(np.float64))))
