@@ -19,7 +19,7 @@ from tcidm_core.heads.config import GripperHeadConfig
 from tcidm_core.heads.crop import CropGeometry
 from tcidm_core.heads.dataset import HeadSamples
 from tcidm_core.heads.encoders import HogEncoder
-from tcidm_core.heads.fusion import closing_axis_visibility, fuse_apertures
+from tcidm_core.heads.fusion import closing_axis_visibility, fuse_apertures, held_offset
 from tcidm_core.heads.gripper_head import GripperHead, HeadInfo
 from tcidm_core.heads.metrics import events, score_aperture
 from tcidm_core.heads.train import TrainSettings, fit_head
@@ -127,6 +127,23 @@ def test_fused_aperture_takes_levels_from_the_image_and_timing_from_depth() -> N
     assert np.abs(fused - truth)[142:158].mean() < 0.03
     with pytest.raises(ValueError, match="shapes differ"):
         fuse_apertures(learned, geometric[:-1], visibility)
+
+
+def test_held_offset_comes_from_steady_seen_frames_and_is_held_through_the_blind_ones() -> None:
+    """Learned 0.6 throughout; geometric 0.5 while seen (offset +0.1), then 0.3 while blind
+    (frames 40-79, not trusted), then 0.8 with a seen but moving learned head (80-99)."""
+    n = 100
+    learned = np.full(n, 0.6)
+    learned[80:] = 0.6 + 0.1 * np.sin(np.arange(20))  # not steady: never trusted
+    geometric = np.full(n, 0.5)
+    geometric[40:80] = 0.3
+    geometric[80:] = 0.8
+    visibility = np.ones(n)
+    visibility[40:80] = 0.3
+    offset = held_offset(learned, geometric, visibility)
+    np.testing.assert_allclose(offset[:38], 0.1, atol=1e-9)
+    np.testing.assert_allclose(offset[45:], 0.1, atol=1e-9)  # held from the last trusted frames
+    assert not np.any(held_offset(learned, geometric, np.zeros(n)))  # never seen: no offset
 
 
 @pytest.fixture(scope="module")
