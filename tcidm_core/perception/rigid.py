@@ -25,6 +25,17 @@ def apply(T: np.ndarray, p: np.ndarray) -> np.ndarray:
     return p @ T[:3, :3].T + T[:3, 3]
 
 
+def twist_jacobian(d: np.ndarray) -> np.ndarray:
+    """(N, 3, 6) Jacobian [I, -[d]x] of points X = centre + d (N, 3) under a twist (v, w) about the
+    centre: X' = X + v + w x d."""
+    J = np.zeros((d.shape[0], 3, 6))
+    J[:, [0, 1, 2], [0, 1, 2]] = 1.0
+    J[:, 0, 4], J[:, 0, 5] = d[:, 2], -d[:, 1]
+    J[:, 1, 3], J[:, 1, 5] = -d[:, 2], d[:, 0]
+    J[:, 2, 3], J[:, 2, 4] = d[:, 1], -d[:, 0]
+    return J
+
+
 def ransac_kabsch(
     src: np.ndarray,
     dst: np.ndarray,

@@ -24,7 +24,7 @@ import numpy as np
 from tcidm_core.camera import PinholeCamera
 from tcidm_core.perception.colour_model import ColourModel
 from tcidm_core.perception.imaging import dilate
-from tcidm_core.perception.rigid import apply
+from tcidm_core.perception.rigid import apply, twist_jacobian
 from tcidm_core.perception.tool_model import ToolModel
 
 if TYPE_CHECKING:
@@ -148,13 +148,8 @@ def projection_jacobian(
     z = pc[:, 2]
     fx, fy = camera.K[0, 0], camera.K[1, 1]
     uv = pc[:, :2] / z[:, None] * [fx, fy] + camera.K[:2, 2]
-    d = X_base - centre
-    skew = np.zeros((d.shape[0], 3, 3))
-    skew[:, 0, 1], skew[:, 0, 2] = -d[:, 2], d[:, 1]
-    skew[:, 1, 0], skew[:, 1, 2] = d[:, 2], -d[:, 0]
-    skew[:, 2, 0], skew[:, 2, 1] = -d[:, 1], d[:, 0]
-    Jx = np.concatenate([np.broadcast_to(T_cb[:3, :3], skew.shape), -T_cb[:3, :3] @ skew], axis=2)
-    Jp = np.zeros((d.shape[0], 2, 3))
+    Jx = T_cb[:3, :3] @ twist_jacobian(X_base - centre)  # camera-frame point motion
+    Jp = np.zeros((X_base.shape[0], 2, 3))
     Jp[:, 0, 0], Jp[:, 0, 2] = fx / z, -fx * pc[:, 0] / z**2
     Jp[:, 1, 1], Jp[:, 1, 2] = fy / z, -fy * pc[:, 1] / z**2
     return uv, Jp @ Jx

@@ -16,8 +16,10 @@ from tcidm_core.perception.imaging import dilate, erode, sample_at
 from tcidm_core.perception.rigid import (
     apply,
     ransac_kabsch,
+    twist_jacobian,
 )
 from tcidm_core.perception.settings import PerceptionSettings
+from tcidm_core.perception.silhouette import projection_jacobian
 from tcidm_core.perception.tool_model import ToolModel
 
 
@@ -318,8 +320,6 @@ class ToolTracker:
         dist = cv2.distanceTransform((edges == 0).astype(np.uint8), cv2.DIST_L2, 3)
         gy, gx = np.gradient(dist)
         cap = 6.0 * self.scale
-        fx, fy = self.camera.K[0, 0], self.camera.K[1, 1]
-        T_cb = self.camera.T_camera_base
         rms = np.nan
         for _ in range(s.edge_iterations):
             mask = self.model.mask(self.camera, T).astype(np.uint8)
@@ -342,24 +342,7 @@ class ToolTracker:
             for pts, kind in ((X, "edge"), (apply(T, self.anchor), "track")):
                 if pts.shape[0] == 0:
                     continue
-                pc = pts @ T_cb[:3, :3].T + T_cb[:3, 3]
-                z = pc[:, 2]
-                uv = pc[:, :2] / z[:, None] * [fx, fy] + self.camera.K[:2, 2]
-                d = pts - ctr
-                # d(x_cam)/d(v, w) = R_cb [I, -[d]x]
-                Jx = np.zeros((pts.shape[0], 3, 6))
-                Jx[:, :, :3] = T_cb[:3, :3]
-                skew = np.zeros((pts.shape[0], 3, 3))
-                skew[:, 0, 1], skew[:, 0, 2] = -d[:, 2], d[:, 1]
-                skew[:, 1, 0], skew[:, 1, 2] = d[:, 2], -d[:, 0]
-                skew[:, 2, 0], skew[:, 2, 1] = -d[:, 1], d[:, 0]
-                Jx[:, :, 3:] = -T_cb[:3, :3] @ skew
-                Jp = np.zeros((pts.shape[0], 2, 3))
-                Jp[:, 0, 0] = fx / z
-                Jp[:, 0, 2] = -fx * pc[:, 0] / z**2
-                Jp[:, 1, 1] = fy / z
-                Jp[:, 1, 2] = -fy * pc[:, 1] / z**2
-                Juv = Jp @ Jx  # (n, 2, 6)
+                uv, Juv = projection_jacobian(self.camera, pts, ctr)  # Juv: (n, 2, 6)
                 if kind == "edge":
                     local = uv - [x0, y0]
                     inside = (
@@ -463,11 +446,7 @@ class ToolTracker:
                 e = x_trk - (d + c)
                 wt = np.minimum(1.0, 0.004 / np.maximum(np.linalg.norm(e, axis=1), 1e-9))
                 wt *= s.track_weight * ok.sum() / max(1, a_trk.shape[0]) / 3.0
-                Jk = np.zeros((d.shape[0], 3, 6))  # d(x)/d(v, w) = [I, -[d]x]
-                Jk[:, [0, 1, 2], [0, 1, 2]] = 1.0
-                Jk[:, 0, 4], Jk[:, 0, 5] = d[:, 2], -d[:, 1]
-                Jk[:, 1, 3], Jk[:, 1, 5] = -d[:, 2], d[:, 0]
-                Jk[:, 2, 3], Jk[:, 2, 4] = d[:, 1], -d[:, 0]
+                Jk = twist_jacobian(d)
                 A += np.einsum("n,nij,nik->jk", wt, Jk, Jk)
                 b += np.einsum("n,nij,ni->j", wt, Jk, e)
             if prior is not None:
