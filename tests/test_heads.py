@@ -129,6 +129,22 @@ def test_fused_aperture_takes_levels_from_the_image_and_timing_from_depth() -> N
         fuse_apertures(learned, geometric[:-1], visibility)
 
 
+def test_fused_aperture_stays_open_while_depth_shows_the_fingers_open() -> None:
+    """Truth: open, closed at frame 120. The learned head misreads 0.65 from frame 85 (a cube
+    filling the gap between open fingers); the geometric head reads open until the grasp."""
+    n = 200
+    truth = np.ones(n)
+    truth[120:] = 0.6
+    learned = truth.copy()
+    learned[85:120] = 0.65
+    geometric = truth - 0.05 * (truth < 0.8)
+    fused = fuse_apertures(learned, geometric, np.full(n, 0.9))
+    assert score_aperture(learned, truth, 0.085).max_event_error >= 30
+    score = score_aperture(fused, truth, 0.085)
+    assert score.max_event_error <= 1 and score.spurious_events == 0, score
+    assert fused[85:118].min() >= 0.95 - 1e-9
+
+
 def test_held_offset_comes_from_steady_seen_frames_and_is_held_through_the_blind_ones() -> None:
     """Learned 0.6 throughout; geometric 0.5 while seen (offset +0.1), then 0.3 while blind
     (frames 40-79, not trusted), then 0.8 with a seen but moving learned head (80-99)."""

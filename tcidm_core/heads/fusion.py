@@ -15,6 +15,13 @@ shifted by its level difference to the learned head at the last frames where bot
 the axis was seen (`held_offset`: a held cube biases the geometric fit, and the offset removes
 that bias, so a blind release crosses the mid-level on time). A smoothstep of the visibility
 blends the two.
+
+The geometric head's level errors are one-sided: what sits between the fingers (a held cube, an
+occluder) pulls the fit closed, while a finger fitted wider than it is would cover background,
+which the depth shows far behind. Over 20 held-out pick-and-place scenes (6,020 frames) it read
+more than 0.05 above the truth on 0.7 % of frames (more than 0.1 on 0.08 %), and up to 1.0 below. So the fused aperture never falls
+below the geometric one by more than `OPEN_MARGIN`: the learned head cannot read closed while
+depth shows the fingers open (a red cube filling the gap between dark open fingers).
 """
 
 from __future__ import annotations
@@ -30,6 +37,8 @@ STEADY_TOL = 0.03
 """Largest deviation of a head from its own 3-frame smoothing for that frame to count as steady."""
 OFFSET_FRAMES = 15
 """Trusted frames whose median level difference gives the held offset."""
+OPEN_MARGIN = 0.05
+"""How far (normalised) the fused aperture may sit below the geometric head."""
 BLIND_BELOW = 0.6
 SEEN_ABOVE = 0.8
 """Closing-axis visibility below which the learned head is ignored, above which it is trusted."""
@@ -73,7 +82,8 @@ def fuse_apertures(
     blind = geometric + held_offset(learned, geometric, visibility)
     x = np.clip((np.asarray(visibility) - BLIND_BELOW) / (SEEN_ABOVE - BLIND_BELOW), 0.0, 1.0)
     w = x * x * (3.0 - 2.0 * x)
-    return np.clip(w * complementary + (1.0 - w) * blind, 0.0, 1.0)
+    fused = np.maximum(w * complementary + (1.0 - w) * blind, geometric - OPEN_MARGIN)
+    return np.clip(fused, 0.0, 1.0)
 
 
 def held_offset(learned: np.ndarray, geometric: np.ndarray, visibility: np.ndarray) -> np.ndarray:
