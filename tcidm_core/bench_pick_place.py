@@ -171,4 +171,14 @@ def run(
         "events: crossings of the mid-level between the truth's open and closed apertures, "
         "held for 3 frames; frames/s: learned head (crop + HOG + MLP), batched, this CPU"
     )
+    lines += ["", "event errors per scene (frames, in the truth's order; -: missed; +N: spurious)"]
+    lines.append(" seed | " + " | ".join(f"{h:<12s}" for h in HEADS[:3]))
+    for k in range(scenes):
+        cells = [_event_cell(scores[h][k]) for h in HEADS[:3]]
+        lines.append(f"{FIRST_SEED + k:>5d} | " + " | ".join(f"{c:<12s}" for c in cells))
     return "\n".join(lines)
+
+
+def _event_cell(score: ApertureScore) -> str:
+    errors = " ".join("-" if np.isinf(e) else f"{e:.0f}" for e in score.event_errors)
+    return errors + (f" +{score.spurious_events}" if score.spurious_events else "")
