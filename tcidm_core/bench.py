@@ -29,8 +29,16 @@ def run_bench(what: str, registry: Registry, args: argparse.Namespace) -> str:
         plot = Path(args.plot)
         plot.parent.mkdir(parents=True, exist_ok=True)
         embodiment = registry.create(args.embodiment, overrides=list(args.set or []))
+        cache = Path(args.cache) if args.cache else None
         table = run(
-            embodiment, width, height, args.duration, min(args.scenarios, 6), plot, args.condition
+            embodiment,
+            width,
+            height,
+            args.duration,
+            min(args.scenarios, 6),
+            plot,
+            args.condition,
+            cache,
         )
         return f"{table}\nplot of one scenario: {plot}"
     if what in ("pick-place", "gripper-head"):
@@ -40,9 +48,8 @@ def run_bench(what: str, registry: Registry, args: argparse.Namespace) -> str:
         width, height = _size(args.size)
         overrides = [*(args.set or []), "effector.source=geometric"]
         embodiment = registry.create(args.embodiment, overrides=overrides)
-        return run_pick_place(
-            embodiment, args.scenes, width, height, Path(args.cache), what == "pick-place"
-        )
+        cache = Path(args.cache or "tcidm_out/bench_scenes")
+        return run_pick_place(embodiment, args.scenes, width, height, cache, what == "pick-place")
     if what == "retarget":
         from tcidm_core.hands.bench import run as bench_retarget
 

@@ -23,6 +23,7 @@ from tcidm_core.errors import TcidmError
 from tcidm_core.perception.bundle import PlanBundle, load_bundle
 from tcidm_core.perception.pipeline import PerceptionSettings, perceive
 from tcidm_core.render import GroundTruth, RenderOptions, render_bundle
+from tcidm_core.render.ground_truth import FILENAME as GT_FILENAME
 from tcidm_core.render.relative_depth import RelativeDepth
 
 SCENARIOS: tuple[tuple[int, Literal["dark", "textured"], bool], ...] = (
@@ -73,14 +74,17 @@ def run(
     n_scenarios: int = len(SCENARIOS),
     plot_path: Path | None = None,
     conditions: list[str] | None = None,
+    cache: Path | None = None,
 ) -> str:
-    """The benchmark table; `conditions`: names from CONDITIONS to run (default: all)."""
+    """The benchmark table; `conditions`: names from CONDITIONS to run (default: all); `cache`:
+    a folder that keeps the rendered scenarios for the next run (default: rendered afresh)."""
     unknown = sorted(set(conditions or []) - set(CONDITIONS))
     if unknown:
         raise TcidmError(f"unknown condition(s) {unknown}; valid: {list(CONDITIONS)}")
     rows: list[dict[str, Any]] = []
     plot_data = None
     with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp) if cache is None else cache
         for seed, texture, occluder in SCENARIOS[:n_scenarios]:
             options = RenderOptions(
                 seed=seed,
@@ -92,9 +96,12 @@ def run(
                 gt_depth=True,
                 gt_masks=False,  # type: ignore[arg-type]
             )
-            folder = render_bundle(embodiment, Path(tmp) / f"s{seed}", options)
+            clip = "" if duration_s is None else f"_{duration_s:g}s"
+            folder = root / f"perception_seed{seed}_{width}x{height}{clip}"
+            if not (folder / GT_FILENAME).is_file():
+                render_bundle(embodiment, folder, options)
             bundle = load_bundle(folder)
-            gt = GroundTruth.load(folder / "ground_truth.npz")
+            gt = GroundTruth.load(folder / GT_FILENAME)
             for cond_name, cond in CONDITIONS.items():
                 if conditions and cond_name not in conditions:
                     continue

@@ -393,7 +393,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--vary-aperture",
         action="store_true",
-        help="training renders: close in the air first, dwell open around the placed cube",
+        help="training renders: close in the air first, dwell open around the cube at the grasp "
+        "and the place",
     )
     p.add_argument("--start", type=float, default=0.0, help="clip start in the plan (s)")
     clip = p.add_mutually_exclusive_group()
@@ -440,7 +441,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--scenes", type=int, default=10, help="pick-place, gripper-head: how many")
     p.add_argument(
-        "--cache", default="tcidm_out/bench_scenes", help="pick-place: rendered bundles (reused)"
+        "--cache",
+        help="pick-place, gripper-head (default tcidm_out/bench_scenes), perception (default: "
+        "none, rendered afresh): a folder of rendered bundles, reused by the next run",
     )
     p.add_argument("--hand", action="append", help="retarget: hand plugin(s) (default: all)")
     p.add_argument("--poses", type=int, default=500, help="retarget: held-out poses")
