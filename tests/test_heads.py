@@ -160,6 +160,8 @@ def test_held_offset_comes_from_steady_seen_frames_and_is_held_through_the_blind
     np.testing.assert_allclose(offset[:38], 0.1, atol=1e-9)
     np.testing.assert_allclose(offset[45:], 0.1, atol=1e-9)  # held from the last trusted frames
     assert not np.any(held_offset(learned, geometric, np.zeros(n)))  # never seen: no offset
+    # Partly seen (sin 0.6): a steady level still counts, as the level of a hold.
+    np.testing.assert_allclose(held_offset(learned, geometric, np.full(n, 0.6))[:38], 0.1)
 
 
 @pytest.fixture(scope="module")

@@ -12,16 +12,17 @@ The two heads fail in complementary ways:
 Fused aperture: a complementary filter (the low frequencies from the learned head, the changes
 from the geometric one) where the closing axis is visible; where it is not, the geometric head
 shifted by its level difference to the learned head at the last frames where both were steady and
-the axis was seen (`held_offset`: a held cube biases the geometric fit, and the offset removes
-that bias, so a blind release crosses the mid-level on time). A smoothstep of the visibility
-blends the two.
+the axis at least partly seen (`held_offset`: a held cube biases the geometric fit, and the offset
+removes that bias, so a blind release crosses the mid-level on time). A smoothstep of the
+visibility blends the two.
 
 The geometric head's level errors are one-sided: what sits between the fingers (a held cube, an
 occluder) pulls the fit closed, while a finger fitted wider than it is would cover background,
-which the depth shows far behind. Over 20 held-out pick-and-place scenes (6,020 frames) it read
-more than 0.05 above the truth on 0.7 % of frames (more than 0.1 on 0.08 %), and up to 1.0 below. So the fused aperture never falls
-below the geometric one by more than `OPEN_MARGIN`: the learned head cannot read closed while
-depth shows the fingers open (a red cube filling the gap between dark open fingers).
+which the depth shows far behind. Over 30 held-out pick-and-place scenes (9,030 frames) it read
+more than 0.05 above the truth on 1.6 % of frames and more than 0.05 below on 39 %, down to 1.0
+below. So the fused aperture never falls below the geometric one by more than `OPEN_MARGIN`: the
+learned head cannot read closed while depth shows the fingers open (a red cube filling the gap
+between dark open fingers).
 """
 
 from __future__ import annotations
@@ -42,6 +43,10 @@ OPEN_MARGIN = 0.05
 BLIND_BELOW = 0.6
 SEEN_ABOVE = 0.8
 """Closing-axis visibility below which the learned head is ignored, above which it is trusted."""
+LEVEL_SEEN_ABOVE = 0.5
+"""Closing-axis visibility above which a steady learned level counts for the held offset: a
+partly seen opening gives the level of a hold; what it cannot give is a change on time, and
+steady frames exclude changes."""
 
 
 def closing_axis_visibility(camera: PinholeCamera, T_base_tcp: np.ndarray) -> np.ndarray:
@@ -88,15 +93,15 @@ def fuse_apertures(
 
 def held_offset(learned: np.ndarray, geometric: np.ndarray, visibility: np.ndarray) -> np.ndarray:
     """(N,) learned minus geometric aperture: the median over the last `OFFSET_FRAMES` trusted
-    frames up to each frame (trusted: the closing axis seen, visibility >= `SEEN_ABOVE`, and both
-    heads steady), held through the untrusted frames after them; before the first trusted frames,
+    frames up to each frame (trusted: both heads steady, and the closing axis at least partly
+    seen, visibility >= `LEVEL_SEEN_ABOVE`), held through the untrusted frames after them; before the first trusted frames,
     theirs; zero without any."""
     learned = np.asarray(learned, dtype=np.float64)
     geometric = np.asarray(geometric, dtype=np.float64)
     steady = (np.abs(learned - smooth(learned, 3.0)) < STEADY_TOL) & (
         np.abs(geometric - smooth(geometric, 3.0)) < STEADY_TOL
     )
-    trusted = np.flatnonzero(steady & (np.asarray(visibility) >= SEEN_ABOVE))
+    trusted = np.flatnonzero(steady & (np.asarray(visibility) >= LEVEL_SEEN_ABOVE))
     if trusted.size == 0:
         return np.zeros_like(learned)
     diff = (learned - geometric)[trusted]
