@@ -393,8 +393,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--vary-aperture",
         action="store_true",
-        help="training renders: close in the air first, dwell open around the cube at the grasp "
-        "and the place",
+        help="training renders: close in the air first, dwell open around the placed cube",
     )
     p.add_argument("--start", type=float, default=0.0, help="clip start in the plan (s)")
     clip = p.add_mutually_exclusive_group()
