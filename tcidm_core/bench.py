@@ -49,7 +49,15 @@ def run_bench(what: str, registry: Registry, args: argparse.Namespace) -> str:
         overrides = [*(args.set or []), "effector.source=geometric"]
         embodiment = registry.create(args.embodiment, overrides=overrides)
         cache = Path(args.cache or "tcidm_out/bench_scenes")
-        return run_pick_place(embodiment, args.scenes, width, height, cache, what == "pick-place")
+        return run_pick_place(
+            embodiment,
+            args.scenes,
+            width,
+            height,
+            cache,
+            what == "pick-place",
+            first_seed=args.first_seed,
+        )
     if what == "retarget":
         from tcidm_core.hands.bench import run as bench_retarget
 

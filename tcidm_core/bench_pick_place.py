@@ -20,6 +20,7 @@ import numpy as np
 
 from tcidm_core.effector import GripperState
 from tcidm_core.embodiment import Embodiment
+from tcidm_core.errors import ConfigError
 from tcidm_core.heads.aperture import load_gripper_head, median5
 from tcidm_core.heads.fusion import closing_axis_visibility, fuse_apertures
 from tcidm_core.heads.metrics import ApertureScore, score_aperture
@@ -27,6 +28,7 @@ from tcidm_core.tool_plan import ToolPlan
 
 HEADS = ("learned", "geometric", "fused", "ground truth")
 FIRST_SEED = 1000
+"""Held-out scenes start here: the shipped head trained on seeds 100-119 and 200-219."""
 
 
 @dataclass
@@ -112,8 +114,15 @@ def run(
     cache: Path,
     execute: bool = True,
     flicker: float = 0.005,
+    first_seed: int = FIRST_SEED,
 ) -> str:
-    """`embodiment` must be configured with `[effector].source = "geometric"`."""
+    """`embodiment` must be configured with `[effector].source = "geometric"`; scenes are seeds
+    `first_seed` onwards."""
+    if first_seed < FIRST_SEED:
+        raise ConfigError(
+            f"--first-seed {first_seed}: seeds below {FIRST_SEED} include the aperture head's "
+            "training scenes; use >= 1000"
+        )
     from tcidm_core.demos.pick_place import run_pick_place
     from tcidm_core.render.expert import gripper_tool
 
@@ -124,7 +133,7 @@ def run(
     rates = []
     rows = []
     for k in range(scenes):
-        seed = FIRST_SEED + k
+        seed = first_seed + k
         scene = perceive_scene(embodiment, cache, seed, width, height, flicker)
         rates.append(scene.learned_fps)
         cells = [f"{seed:>5d} {_texture(seed):>8s}"]
@@ -141,7 +150,7 @@ def run(
         rows.append(" | ".join(cells))
     lines = [
         f"pick-place benchmark: {embodiment.name}, {scenes} held-out scenes (seeds "
-        f"{FIRST_SEED}-{FIRST_SEED + scenes - 1}), {width}x{height}, relative depth with "
+        f"{first_seed}-{first_seed + scenes - 1}), {width}x{height}, relative depth with "
         f"{flicker * 100:g} % flicker; TCP perceived once per scene, aperture from each head"
     ]
     if execute:
@@ -175,7 +184,7 @@ def run(
     lines.append(" seed | " + " | ".join(f"{h:<12s}" for h in HEADS[:3]))
     for k in range(scenes):
         cells = [_event_cell(scores[h][k]) for h in HEADS[:3]]
-        lines.append(f"{FIRST_SEED + k:>5d} | " + " | ".join(f"{c:<12s}" for c in cells))
+        lines.append(f"{first_seed + k:>5d} | " + " | ".join(f"{c:<12s}" for c in cells))
     return "\n".join(lines)
 
 

@@ -440,6 +440,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--scenes", type=int, default=10, help="pick-place, gripper-head: how many")
     p.add_argument(
+        "--first-seed",
+        type=int,
+        default=1000,
+        help="pick-place, gripper-head: seed of the first scene (>= 1000: held out from training)",
+    )
+    p.add_argument(
         "--cache",
         help="pick-place, gripper-head (default tcidm_out/bench_scenes), perception (default: "
         "none, rendered afresh): a folder of rendered bundles, reused by the next run",

@@ -296,3 +296,13 @@ def test_train_cli_writes_loadable_weights_and_a_loss_curve(
     head = GripperHead.load(tmp_path / "h.safetensors")
     assert head.info.encoder == "hog" and json.loads(head.info.trained_on) == ["a", "b"]
     assert cv2.imread(str(tmp_path / "loss.png")) is not None
+
+
+def test_aperture_bench_refuses_seeds_the_head_trained_on(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    args = ["bench", "gripper-head", "--first-seed", "105", "--cache", str(tmp_path)]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "--first-seed 105" in err and ">= 1000" in err
+    assert not any(tmp_path.iterdir())  # nothing rendered
