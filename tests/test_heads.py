@@ -306,3 +306,14 @@ def test_aperture_bench_refuses_seeds_the_head_trained_on(
     err = capsys.readouterr().err
     assert "--first-seed 105" in err and ">= 1000" in err
     assert not any(tmp_path.iterdir())  # nothing rendered
+
+
+def test_hog_encodes_large_sets_in_batches_with_the_same_features() -> None:
+    crops = np.random.default_rng(3).integers(0, 256, (50, 64, 64, 3), dtype=np.uint8)
+    whole = HogEncoder(64).encode(crops)
+    batched = HogEncoder(64)
+    batched.batch = 16  # 50 crops: 4 batches, the last one short
+    np.testing.assert_array_equal(batched.encode(crops), whole)
+    assert whole.shape == (50, HogEncoder(64).dim)
+    with pytest.raises(ConfigError, match=r"\(N, 64, 64, 3\)"):
+        HogEncoder(64).encode(crops[0])

@@ -41,12 +41,24 @@ class HogEncoder:
         cells = size_px // self.cell_px
         self.dim = (cells - 1) ** 2 * 4 * self.bins
 
+    batch = 1024
+    """Crops encoded at once: about 0.3 GB of working memory for 64 px crops."""
+
     def encode(self, crops_rgb: np.ndarray) -> np.ndarray:
+        s = self.size_px
+        if crops_rgb.ndim != 4 or crops_rgb.shape[1:] != (s, s, 3):
+            raise ConfigError(f"hog encoder: crops must be (N, {s}, {s}, 3), got {crops_rgb.shape}")
+        if crops_rgb.shape[0] <= self.batch:
+            return self._encode(crops_rgb)
+        return np.concatenate(
+            [
+                self._encode(crops_rgb[i : i + self.batch])
+                for i in range(0, crops_rgb.shape[0], self.batch)
+            ]
+        )
+
+    def _encode(self, crops_rgb: np.ndarray) -> np.ndarray:
         n, s = crops_rgb.shape[0], self.size_px
-        if crops_rgb.shape[1:] != (s, s, 3):
-            raise ConfigError(
-                f"hog encoder: crops must be ({s}, {s}, 3), got {crops_rgb.shape[1:]}"
-            )
         gray = crops_rgb.astype(np.float32) @ np.array([0.299, 0.587, 0.114], np.float32)
         gx = np.zeros_like(gray)
         gy = np.zeros_like(gray)
