@@ -2,8 +2,8 @@
 # Reproduce the shipped 2F-85 aperture head (plugins/franka_2f85/gripper_head_2f85.safetensors):
 # 40 rendered scenes: seeds 100-119 as the demo renders them, seeds 200-219 with --vary-aperture
 # (a close in the air, an open dwell at the place); 480x360, 640x480 and 320x240; dark and
-# textured grippers, some with an occluding pole. Then `tcidm train gripper-head` with a
-# scene-wise validation split.
+# textured grippers, some with an occluding pole. Then `tcidm train gripper-head`: three members
+# (seeds 0, 1, 2), each with its own scene-wise validation split.
 #   bench/train_gripper_head.sh [DATA_DIR]      (about 40 min on 2 cores, mostly rendering)
 set -euo pipefail
 cd "$(dirname "$0")/.."

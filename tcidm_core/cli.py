@@ -415,6 +415,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--epochs", type=int, default=60)
     p.add_argument("--val-fraction", type=float, default=0.2, help="share of held-out scenes")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--members",
+        type=int,
+        default=3,
+        help="MLPs in the head, member k trained from seed + k (crop perturbations, split, init); "
+        "the head predicts their mean",
+    )
     p.set_defaults(func=cmd_train)
     from tcidm_core.hands.commands import add_train_parser
 

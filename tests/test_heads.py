@@ -287,15 +287,39 @@ def test_train_cli_writes_loadable_weights_and_a_loss_curve(
 
     data = tmp_path / "data"
     shutil.copytree(grasp_clip, data / "a")
-    argv = ["train", "gripper-head", "--bundles", str(data), "--epochs", "3"]
+    argv = ["train", "gripper-head", "--bundles", str(data), "--epochs", "3", "--members", "2"]
     argv += ["--out", str(tmp_path / "h.safetensors"), "--plot", str(tmp_path / "loss.png")]
     assert main(argv) == 2
     assert "need >= 2" in capsys.readouterr().err
     shutil.copytree(grasp_clip, data / "b")
+    assert main([*argv, "--members", "0"]) == 2
+    assert "--members 0" in capsys.readouterr().err
     assert main(argv) == 0
     head = GripperHead.load(tmp_path / "h.safetensors")
     assert head.info.encoder == "hog" and json.loads(head.info.trained_on) == ["a", "b"]
+    assert head.info.members == len(head.mlps) == 2
     assert cv2.imread(str(tmp_path / "loss.png")) is not None
+
+
+def test_head_members_predict_their_mean_and_survive_a_save(tmp_path: Path) -> None:
+    import torch
+
+    from tcidm_core.heads.gripper_head import ApertureMLP
+
+    info = HeadInfo("hog", 0.085, (16,), CropGeometry())
+    encoder = HogEncoder(64)
+    members = []
+    for seed in (1, 2):
+        torch.manual_seed(seed)
+        members.append(ApertureMLP(encoder.dim, (16,)))
+    crops = np.random.default_rng(0).integers(0, 256, (8, 64, 64, 3), dtype=np.uint8)
+    alone = [GripperHead(info, m, encoder).predict_crops(crops) for m in members]
+    assert np.abs(alone[0] - alone[1]).max() > 1e-3  # the members differ
+    head = GripperHead(info, members, encoder)
+    np.testing.assert_allclose(head.predict_crops(crops), np.mean(alone, axis=0), atol=1e-6)
+    loaded = GripperHead.load(head.save(tmp_path / "two.safetensors"))
+    assert loaded.info.members == 2
+    np.testing.assert_allclose(loaded.predict_crops(crops), head.predict_crops(crops), atol=1e-7)
 
 
 def test_aperture_bench_refuses_seeds_the_head_trained_on(

@@ -51,11 +51,15 @@ def bundle_samples(
     stroke_m: float,
     geometry: CropGeometry,
     copies: int = 3,
-    pos_noise_m: float = 0.004,
-    rot_noise_rad: float = 0.04,
+    pos_noise_m: float = 0.008,
+    rot_noise_rad: float = 0.06,
     seed: int = 0,
 ) -> HeadSamples:
-    """Crops of every frame of every bundle: one at the true pose, `copies - 1` perturbed."""
+    """Crops of every frame of every bundle: one at the true pose, `copies - 1` perturbed by
+    Gaussian noise per axis (`pos_noise_m`, `rot_noise_rad`). The defaults cover the perception
+    branch's tail: over 30 held-out pick-and-place scenes its TCP error was 2.3 mm / 1.0 deg at
+    the median, 6.9 mm / 3.0 deg at the 90th percentile and 13 mm / 5.2 deg at the 99th, and a head
+    trained at half these sigmas read a closed gripper as open with the crop 1.4 cm / 4 deg off."""
     rng = np.random.default_rng(seed)
     crops, labels, scene = [], [], []
     names = []

@@ -1,14 +1,17 @@
 """`GripperHead`: frozen encoder features of the aligned tool crop -> MLP -> aperture (0..1, m).
 
 The paper's vision-driven state branch: decoupled from the TCP pose branch, except that the crop
-follows the perceived TCP pose. Weights are a safetensors file whose metadata records the
-encoder, the crop geometry and the stroke it was trained for; loading never unpickles.
+follows the perceived TCP pose. A head may hold several MLPs (members, trained alike from
+different seeds) and predicts their mean: one MLP's misreads on an unseen scene depend on its
+seed, and the mean cancels much of that. Weights are a safetensors file whose metadata records the
+encoder, the crop geometry, the stroke it was trained for and the number of members; loading
+never unpickles.
 """
 
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -64,6 +67,7 @@ class HeadInfo:
     hidden: tuple[int, ...]
     geometry: CropGeometry
     trained_on: str = ""
+    members: int = 1
 
     def to_metadata(self) -> dict[str, str]:
         return {
@@ -73,6 +77,7 @@ class HeadInfo:
             "hidden": json.dumps(list(self.hidden)),
             "geometry": json.dumps(asdict(self.geometry)),
             "trained_on": self.trained_on,
+            "members": str(self.members),
         }
 
     @classmethod
@@ -89,17 +94,20 @@ class HeadInfo:
                 hidden=tuple(int(h) for h in json.loads(meta["hidden"])),
                 geometry=CropGeometry(**json.loads(meta["geometry"])),
                 trained_on=meta.get("trained_on", ""),
+                members=int(meta.get("members", "1")),
             )
         except (KeyError, ValueError, TypeError) as exc:
             raise CheckpointError(f"{path}: corrupt gripper-head metadata ({exc})") from None
 
 
 class GripperHead:
-    """A trained head: encoder + MLP. `predict` takes frames and the perceived TCP poses."""
+    """A trained head: encoder + MLP members. `predict` takes frames and the perceived TCP poses."""
 
-    def __init__(self, info: HeadInfo, mlp: ApertureMLP, encoder: Encoder) -> None:
-        self.info = info
-        self.mlp = mlp.eval()
+    def __init__(
+        self, info: HeadInfo, mlps: ApertureMLP | list[ApertureMLP], encoder: Encoder
+    ) -> None:
+        self.mlps = [m.eval() for m in (mlps if isinstance(mlps, list) else [mlps])]
+        self.info = replace(info, members=len(self.mlps))
         self.encoder = encoder
         self.path: Path | None = None
 
@@ -116,21 +124,32 @@ class GripperHead:
             raise CheckpointError(f"{path}: unreadable safetensors file ({exc})") from None
         info = HeadInfo.from_metadata(meta, path)
         encoder = create_encoder(info.encoder, info.geometry.size_px, encoder_options)
-        mlp = ApertureMLP(encoder.dim, info.hidden)
-        try:
-            mlp.load_state_dict(tensors)
-        except RuntimeError as exc:
-            raise CheckpointError(
-                f"{path}: weights do not fit a {info.encoder} head of width {encoder.dim} ({exc})"
-            ) from None
-        head = cls(info, mlp, encoder)
+        mlps = []
+        for k in range(info.members):
+            prefix = _member_prefix(k, info.members)
+            mlp = ApertureMLP(encoder.dim, info.hidden)
+            state = {n[len(prefix) :]: t for n, t in tensors.items() if n.startswith(prefix)}
+            try:
+                mlp.load_state_dict(state)
+            except RuntimeError as exc:
+                raise CheckpointError(
+                    f"{path}: weights do not fit a {info.encoder} head of width {encoder.dim} "
+                    f"with {info.members} member(s) ({exc})"
+                ) from None
+            mlps.append(mlp)
+        head = cls(info, mlps, encoder)
         head.path = path
         return head
 
     def save(self, path: str | Path) -> Path:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        tensors = {k: v.detach().contiguous() for k, v in self.mlp.state_dict().items()}
+        n = len(self.mlps)
+        tensors = {
+            _member_prefix(k, n) + name: t.detach().contiguous()
+            for k, mlp in enumerate(self.mlps)
+            for name, t in mlp.state_dict().items()
+        }
         save_file(tensors, str(path), metadata=self.info.to_metadata())
         return path
 
@@ -140,12 +159,12 @@ class GripperHead:
         return tool_crops(frames_rgb, camera, T_base_tcp, self.info.stroke_m, self.info.geometry)
 
     def predict_crops(self, crops_rgb: np.ndarray, batch: int = 512) -> np.ndarray:
-        """Normalised aperture (0 closed .. 1 open) of each aligned crop."""
+        """Normalised aperture (0 closed .. 1 open) of each aligned crop: the members' mean."""
         out = np.empty(crops_rgb.shape[0])
         for start in range(0, crops_rgb.shape[0], batch):
             feats = torch.from_numpy(self.encoder.encode(crops_rgb[start : start + batch]))
             with torch.inference_mode():
-                out[start : start + batch] = self.mlp(feats).numpy()
+                out[start : start + batch] = torch.stack([m(feats) for m in self.mlps]).mean(0)
         return out
 
     def predict(
@@ -153,3 +172,8 @@ class GripperHead:
     ) -> np.ndarray:
         """(N, H, W, 3) uint8 frames + perceived (N, 4, 4) TCP poses -> normalised aperture (N,)."""
         return self.predict_crops(self.crops(frames_rgb, camera, T_base_tcp))
+
+
+def _member_prefix(k: int, members: int) -> str:
+    """State-dict key prefix of member k (none for a single-MLP head: the original format)."""
+    return f"member{k}." if members > 1 else ""

@@ -106,25 +106,34 @@ def fit_head(
     return result
 
 
-def plot_losses(result: TrainResult, path: Path, stroke_m: float) -> Path:
-    """Train and validation L1 loss per epoch (mm of aperture) as a PNG."""
+def plot_losses(results: TrainResult | list[TrainResult], path: Path, stroke_m: float) -> Path:
+    """Train and validation L1 loss per epoch (mm of aperture) of each member as a PNG."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 3.5), dpi=110)
-    epochs = np.arange(1, len(result.train_loss) + 1)
-    ax.plot(epochs, np.array(result.train_loss) * stroke_m * 1e3, label="train")
-    ax.plot(
-        epochs, np.array(result.val_loss) * stroke_m * 1e3, label="validation (held-out scenes)"
-    )
-    ax.axvline(result.best_epoch + 1, color="grey", ls=":", label="kept")
+    members = results if isinstance(results, list) else [results]
+    for k, result in enumerate(members):
+        name = f"member {k}: " if len(members) > 1 else ""
+        epochs = np.arange(1, len(result.train_loss) + 1)
+        (line,) = ax.plot(
+            epochs, np.array(result.train_loss) * stroke_m * 1e3, label=name + "train"
+        )
+        ax.plot(
+            epochs,
+            np.array(result.val_loss) * stroke_m * 1e3,
+            ls="--",
+            color=line.get_color(),
+            label=name + "validation (held-out scenes)",
+        )
+        ax.axvline(result.best_epoch + 1, color=line.get_color(), ls=":", lw=0.8)
     ax.set_xlabel("epoch")
     ax.set_ylabel("aperture MAE (mm)")
     ax.set_yscale("log")
     ax.grid(alpha=0.3)
-    ax.legend()
+    ax.legend(fontsize=7)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path)

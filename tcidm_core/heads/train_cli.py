@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -14,7 +15,7 @@ from tcidm_core.errors import ConfigError
 from tcidm_core.heads.crop import CropGeometry
 from tcidm_core.heads.dataset import bundle_samples
 from tcidm_core.heads.encoders import create_encoder
-from tcidm_core.heads.gripper_head import HeadInfo
+from tcidm_core.heads.gripper_head import GripperHead, HeadInfo
 from tcidm_core.heads.train import TrainSettings, fit_head, plot_losses
 from tcidm_core.render.ground_truth import FILENAME
 
@@ -48,8 +49,9 @@ def train_gripper_head(args: argparse.Namespace, embodiment: Embodiment) -> int:
     settings = TrainSettings(
         epochs=args.epochs, seed=args.seed, val_fraction=args.val_fraction, hidden=(128, 64)
     )
+    if args.members < 1:
+        raise ConfigError(f"--members {args.members}: expected an integer >= 1")
     start = time.perf_counter()
-    samples = bundle_samples(bundles, stroke, geometry, seed=args.seed)
     info = HeadInfo(
         args.encoder,
         stroke,
@@ -57,7 +59,9 @@ def train_gripper_head(args: argparse.Namespace, embodiment: Embodiment) -> int:
         geometry,
         trained_on=json.dumps([b.name for b in bundles]),
     )
-    with tqdm(total=settings.epochs, desc="train gripper-head", unit="epoch", disable=None) as bar:
+    results = []
+    total = settings.epochs * args.members
+    with tqdm(total=total, desc="train gripper-head", unit="epoch", disable=None) as bar:
 
         def progress(epoch: int, train: float, val: float) -> None:
             bar.set_postfix(
@@ -65,17 +69,23 @@ def train_gripper_head(args: argparse.Namespace, embodiment: Embodiment) -> int:
             )
             bar.update(1)
 
-        result = fit_head(samples, encoder, info, settings, progress)
-    out = result.head.save(Path(args.out))
-    plot = plot_losses(result, Path(args.plot), stroke)
+        for k in range(args.members):  # member k: its own crop perturbations, split and init
+            samples = bundle_samples(bundles, stroke, geometry, seed=args.seed + k)
+            member = dataclasses.replace(settings, seed=args.seed + k)
+            results.append(fit_head(samples, encoder, info, member, progress))
+            del samples
+    head = GripperHead(info, [r.head.mlps[0] for r in results], encoder)
+    out = head.save(Path(args.out))
+    plot = plot_losses(results, Path(args.plot), stroke)
     print(
-        f"tcidm train gripper-head: {samples.crops.shape[0]} crops from {len(bundles)} scenes "
-        f"({len(result.train_scenes)} train, {len(result.val_scenes)} validation) in "
-        f"{time.perf_counter() - start:.1f} s"
+        f"tcidm train gripper-head: {args.members} member(s) on {len(bundles)} scenes in "
+        f"{time.perf_counter() - start:.1f} s; weights {out} ({out.stat().st_size / 1e3:.0f} kB); "
+        f"curve {plot}"
     )
-    print(f"  validation scenes: {', '.join(result.val_scenes)}")
-    print(
-        f"  validation MAE {result.val_mae * stroke * 1e3:.2f} mm (epoch {result.best_epoch + 1}"
-        f" of {settings.epochs}); weights {out} ({out.stat().st_size / 1e3:.0f} kB); curve {plot}"
-    )
+    for k, r in enumerate(results):
+        print(
+            f"  member {k}: {len(r.train_scenes)} train, {len(r.val_scenes)} validation scenes "
+            f"({', '.join(r.val_scenes)}); validation MAE {r.val_mae * stroke * 1e3:.2f} mm "
+            f"(epoch {r.best_epoch + 1} of {settings.epochs})"
+        )
     return 0
