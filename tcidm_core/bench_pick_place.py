@@ -178,7 +178,7 @@ def run(
         )
     lines.append(
         "events: crossings of the mid-level between the truth's open and closed apertures, "
-        "held for 3 frames; frames/s: learned head (crop + HOG + MLP), batched, this CPU"
+        "held for 3 frames; frames/s: learned head (crop + HOG + its MLPs), batched, this CPU"
     )
     lines += ["", "event errors per scene (frames, in the truth's order; -: missed; +N: spurious)"]
     lines.append(" seed | " + " | ".join(f"{h:<12s}" for h in HEADS[:3]))
