@@ -19,7 +19,12 @@ from tcidm_core.heads.config import GripperHeadConfig
 from tcidm_core.heads.crop import CropGeometry
 from tcidm_core.heads.dataset import HeadSamples
 from tcidm_core.heads.encoders import HogEncoder
-from tcidm_core.heads.fusion import closing_axis_visibility, fuse_apertures, held_offset
+from tcidm_core.heads.fusion import (
+    OFFSET_CAP,
+    closing_axis_visibility,
+    fuse_apertures,
+    held_offset,
+)
 from tcidm_core.heads.gripper_head import GripperHead, HeadInfo
 from tcidm_core.heads.metrics import events, score_aperture
 from tcidm_core.heads.train import TrainSettings, fit_head
@@ -162,6 +167,9 @@ def test_held_offset_comes_from_steady_seen_frames_and_is_held_through_the_blind
     assert not np.any(held_offset(learned, geometric, np.zeros(n)))  # never seen: no offset
     # Partly seen (sin 0.6): a steady level still counts, as the level of a hold.
     np.testing.assert_allclose(held_offset(learned, geometric, np.full(n, 0.6))[:38], 0.1)
+    # A collapsed geometric fit (0.6 below the learned level) is not a held object's bias.
+    collapsed = held_offset(learned, np.zeros(n), visibility)
+    np.testing.assert_allclose(collapsed[:38], OFFSET_CAP)
 
 
 @pytest.fixture(scope="module")

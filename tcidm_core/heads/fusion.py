@@ -38,6 +38,10 @@ STEADY_TOL = 0.03
 """Largest deviation of a head from its own 3-frame smoothing for that frame to count as steady."""
 OFFSET_FRAMES = 15
 """Trusted frames whose median level difference gives the held offset."""
+OFFSET_CAP = 0.15
+"""Largest held offset (normalised; 13 mm on the 2F-85). A held cube biases the geometric fit by
+0.05-0.1; a larger difference is the fit collapsing (or the learned head misreading), and held
+into a blind stretch it would open the gripper there (seed 1036: a release 53 frames early)."""
 OPEN_MARGIN = 0.05
 """How far (normalised) the fused aperture may sit below the geometric head."""
 BLIND_BELOW = 0.6
@@ -94,8 +98,8 @@ def fuse_apertures(
 def held_offset(learned: np.ndarray, geometric: np.ndarray, visibility: np.ndarray) -> np.ndarray:
     """(N,) learned minus geometric aperture: the median over the last `OFFSET_FRAMES` trusted
     frames up to each frame (trusted: both heads steady, and the closing axis at least partly
-    seen, visibility >= `LEVEL_SEEN_ABOVE`), held through the untrusted frames after them; before the first trusted frames,
-    theirs; zero without any."""
+    seen, visibility >= `LEVEL_SEEN_ABOVE`), held through the untrusted frames after them;
+    before the first trusted frames, theirs; zero without any; within +-`OFFSET_CAP`."""
     learned = np.asarray(learned, dtype=np.float64)
     geometric = np.asarray(geometric, dtype=np.float64)
     steady = (np.abs(learned - smooth(learned, 3.0)) < STEADY_TOL) & (
@@ -107,4 +111,5 @@ def held_offset(learned: np.ndarray, geometric: np.ndarray, visibility: np.ndarr
     diff = (learned - geometric)[trusted]
     last = np.searchsorted(trusted, np.arange(learned.size), side="right")  # trusted frames <= t
     end = np.maximum(last, min(OFFSET_FRAMES, trusted.size))
-    return np.array([np.median(diff[max(0, e - OFFSET_FRAMES) : e]) for e in end])
+    offset = np.array([np.median(diff[max(0, e - OFFSET_FRAMES) : e]) for e in end])
+    return np.clip(offset, -OFFSET_CAP, OFFSET_CAP)
