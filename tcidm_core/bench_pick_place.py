@@ -121,7 +121,7 @@ def run(
     if first_seed < FIRST_SEED:
         raise ConfigError(
             f"--first-seed {first_seed}: seeds below {FIRST_SEED} include the aperture head's "
-            "training scenes; use >= 1000"
+            f"training scenes; use >= {FIRST_SEED}"
         )
     from tcidm_core.demos.pick_place import run_pick_place
     from tcidm_core.render.expert import gripper_tool

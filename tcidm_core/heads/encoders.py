@@ -33,6 +33,9 @@ class HogEncoder:
     name = "hog"
     cell_px = 8
     bins = 9
+    batch = 1024
+    """Crops encoded at once (about 0.3 GB of working memory for 64 px crops), as the DINOv3
+    adapter batches its forward passes."""
 
     def __init__(self, size_px: int = 64) -> None:
         if size_px % 16:
@@ -40,9 +43,6 @@ class HogEncoder:
         self.size_px = size_px
         cells = size_px // self.cell_px
         self.dim = (cells - 1) ** 2 * 4 * self.bins
-
-    batch = 1024
-    """Crops encoded at once: about 0.3 GB of working memory for 64 px crops."""
 
     def encode(self, crops_rgb: np.ndarray) -> np.ndarray:
         s = self.size_px
