@@ -23,6 +23,7 @@ from tcidm_core.effector import NoEffector
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.errors import JointMismatchError
 from tcidm_core.heads.aperture import estimate_aperture
+from tcidm_core.perception.arm_silhouette import ArmSilhouetteRefiner
 from tcidm_core.perception.backends import apply_depth_backend, frame0_mask, point_tracker
 from tcidm_core.perception.bundle import PlanBundle
 from tcidm_core.perception.depth import DepthSource, as_seen_by_first_camera, moving_cameras
@@ -167,6 +168,20 @@ def perceive(
     gray0 = to_gray(bundle.frames[0])
     prev = gray0
     silhouettes: dict[str, SilhouetteRefiner] = {}
+    arms: dict[str, ArmSilhouetteRefiner] = {}
+    if settings.refine and settings.frame0_refine == "arm" and bundle.q0 is not None:
+        for tool, tr in trackers.items():
+            if not depth_src.per_frame and cameras is None:  # static camera: static occluders
+                arms[tool] = ArmSilhouetteRefiner(
+                    embodiment,
+                    tool,
+                    tr.models,
+                    camera,
+                    bundle.q0,
+                    tr.level,
+                    bundle.frames[0],
+                    bundle.depth0_m,
+                )
     start = time.perf_counter()
     for t in range(n):
         gray = to_gray(bundle.frames[t])
@@ -197,7 +212,9 @@ def perceive(
                 T, res, n_inl, ok = tr.solve(depth)
                 if settings.refine and depth is not None:
                     T, ok, res = refine_multistart(tr, T if ok else None, depth, settings)
-                elif settings.refine and settings.frame0_refine == "silhouette":
+                elif settings.refine and tool in arms:
+                    T = arms[tool].refine(tr, bundle.frames[t])
+                elif settings.refine and settings.frame0_refine != "edges":
                     if tool not in silhouettes:
                         silhouettes[tool] = SilhouetteRefiner(tr, bundle.frames[0])
                     T = silhouettes[tool].refine(tr, T if ok else tr.predict(), bundle.frames[t])

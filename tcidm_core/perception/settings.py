@@ -10,6 +10,7 @@ from tcidm_core.errors import ConfigError
 
 SOLVERS = ("robust", "topk", "centroid")
 DEPTH_MODES = ("auto", "per_frame", "frame0")
+FRAME0_REFINE = ("arm", "silhouette", "edges")
 
 
 @dataclass(frozen=True)
@@ -53,9 +54,10 @@ class PerceptionSettings:
     restart_every: int = 3
     """While the tool is lost, the re-acquisition starts run on every n-th frame (they cost 12
     refinements each time)."""
-    frame0_refine: str = "silhouette"
-    """Model refinement without per-frame depth: silhouette (region-based, colour histograms
-    along contour normals) or edges (Canny distance transform)."""
+    frame0_refine: str = "arm"
+    """Model refinement without per-frame depth: arm (the silhouette of the whole arm fitted in
+    joint space from `q0`; silhouette when the bundle has no `q0`), silhouette (the tool's own,
+    region-based: colour histograms along contour normals) or edges (Canny distance transform)."""
     edge_iterations: int = 4
     edge_points: int = 150
     refine_pixels: int = 400
@@ -83,9 +85,9 @@ class PerceptionSettings:
             raise ConfigError(
                 f"[perception].restart_every: {self.restart_every!r}; expected an integer >= 1"
             )
-        if self.frame0_refine not in ("silhouette", "edges"):
+        if self.frame0_refine not in FRAME0_REFINE:
             raise ConfigError(
-                f"[perception].frame0_refine: {self.frame0_refine!r}; valid: ['silhouette', 'edges']"
+                f"[perception].frame0_refine: {self.frame0_refine!r}; valid: {list(FRAME0_REFINE)}"
             )
         if self.depth_fit not in ("per_frame", "frame0"):
             raise ConfigError(

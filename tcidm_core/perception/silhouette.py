@@ -14,6 +14,7 @@ for 640 px wide frames and scale with the image width.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -62,21 +63,21 @@ def _round_outline(gtype: int, size: np.ndarray, n: int = 48) -> np.ndarray:
     return np.vstack([(ring * np.cos(b) + [0, 0, np.sin(b)]) * radii for b in lat])
 
 
-def silhouette_mask(
-    model: ToolModel,
+def draw_geoms(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    geoms: Iterable[int],
     camera: PinholeCamera,
-    T_base_tcp: np.ndarray,
     box: tuple[int, int, int, int],
     supersample: int = 1,
 ) -> np.ndarray:
-    """The model's exact silhouette (uint8, 0/1) in the pixel box (x0, y0, x1, y1), drawn with
-    `supersample` sub-pixels per pixel: mesh geoms triangle by triangle, boxes as the convex hull
-    of their corners, round geoms as that of dense outlines (`_round_outline`)."""
+    """The exact silhouette (uint8, 0/1) of `geoms` posed as in `data` (after kinematics) in the
+    pixel box (x0, y0, x1, y1), drawn with `supersample` sub-pixels per pixel: meshes triangle by
+    triangle, boxes as the convex hull of their corners, round geoms as that of dense outlines
+    (`_round_outline`); other types are skipped."""
     x0, y0, x1, y1 = box
     s = supersample
     mask = np.zeros(((y1 - y0) * s, (x1 - x0) * s), np.uint8)
-    model.set_pose(T_base_tcp)
-    m, d = model.model, model.data
 
     def sub(points_base: np.ndarray) -> np.ndarray | None:
         uv, z = camera.project(points_base)
@@ -85,24 +86,46 @@ def silhouette_mask(
         # Sub-pixel (i + 0.5) / s covers pixel coordinate i / s + (0.5 / s - 0.5); 2 bits shift.
         return np.round(((uv - [x0, y0] + 0.5) * s - 0.5) * 4).astype(np.int32)
 
-    for g in range(m.ngeom):
-        R, p = d.geom_xmat[g].reshape(3, 3), d.geom_xpos[g]
-        if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH:
-            k = m.geom_dataid[g]
-            verts = m.mesh_vert[m.mesh_vertadr[k] : m.mesh_vertadr[k] + m.mesh_vertnum[k]]
-            faces = m.mesh_face[m.mesh_faceadr[k] : m.mesh_faceadr[k] + m.mesh_facenum[k]]
+    for g in geoms:
+        R, p = data.geom_xmat[g].reshape(3, 3), data.geom_xpos[g]
+        gtype = int(model.geom_type[g])
+        if gtype == mujoco.mjtGeom.mjGEOM_MESH:
+            k = model.geom_dataid[g]
+            verts = model.mesh_vert[
+                model.mesh_vertadr[k] : model.mesh_vertadr[k] + model.mesh_vertnum[k]
+            ]
+            faces = model.mesh_face[
+                model.mesh_faceadr[k] : model.mesh_faceadr[k] + model.mesh_facenum[k]
+            ]
             px = sub(verts.astype(np.float64) @ R.T + p)
             if px is not None:
                 cv2.fillPoly(mask, list(px[faces]), 1, shift=2)
-        elif int(m.geom_type[g]) in ROUND:
-            px = sub(_round_outline(int(m.geom_type[g]), m.geom_size[g]) @ R.T + p)
-            if px is not None:
-                cv2.fillConvexPoly(mask, cv2.convexHull(px), 1, shift=2)
+            continue
+        if gtype in ROUND:
+            outline = _round_outline(gtype, model.geom_size[g])
+        elif gtype == mujoco.mjtGeom.mjGEOM_BOX:
+            outline = _BOX_CORNERS * model.geom_size[g]
         else:
-            px = sub(apply(T_base_tcp, model.hulls_tcp[g]))
-            if px is not None:
-                cv2.fillConvexPoly(mask, cv2.convexHull(px), 1, shift=2)
+            continue
+        px = sub(outline @ R.T + p)
+        if px is not None:
+            cv2.fillConvexPoly(mask, cv2.convexHull(px), 1, shift=2)
     return mask
+
+
+_BOX_CORNERS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+
+
+def silhouette_mask(
+    model: ToolModel,
+    camera: PinholeCamera,
+    T_base_tcp: np.ndarray,
+    box: tuple[int, int, int, int],
+    supersample: int = 1,
+) -> np.ndarray:
+    """The tool model's exact silhouette at `T_base_tcp` (`draw_geoms`)."""
+    model.set_pose(T_base_tcp)
+    return draw_geoms(model.model, model.data, range(model.model.ngeom), camera, box, supersample)
 
 
 def contour_points(fine: np.ndarray, origin: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
@@ -121,11 +144,9 @@ def contour_points(fine: np.ndarray, origin: tuple[int, int]) -> tuple[np.ndarra
         tangent = np.roll(c, -2, axis=0) - np.roll(c, 2, axis=0)
         n = np.column_stack([tangent[:, 1], -tangent[:, 0]])
         n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-9)
-        # Orient outwards (one sign per contour, by majority): sub-pixels 3 steps out are empty.
-        probe = np.clip(
-            np.round(c + 3.0 * n).astype(int), 0, [mask.shape[1] - 1, mask.shape[0] - 1]
-        )
-        if np.mean(mask[probe[:, 1], probe[:, 0]] > 0) > 0.5:
+        # Outer contours run so that (t_y, -t_x) points outwards where the signed area is
+        # positive (image axes, y down); inwards where it is negative.
+        if cv2.contourArea(contour, oriented=True) < 0:
             n = -n
         pts.append(c)
         nrm.append(n)
@@ -138,21 +159,27 @@ def contour_points(fine: np.ndarray, origin: tuple[int, int]) -> tuple[np.ndarra
     return uv, n
 
 
-def projection_jacobian(
-    camera: PinholeCamera, X_base: np.ndarray, centre: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Pixels (N, 2) of base points (N, 3) and their Jacobian (N, 2, 6) with respect to a twist
-    (v, w) of the tool about `centre` (the TCP, base frame): X' = X + v + w x (X - centre)."""
+def pixel_jacobian(camera: PinholeCamera, X_base: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pixels (N, 2) of base points (N, 3) and their Jacobian (N, 2, 3) with respect to the
+    points."""
     T_cb = camera.T_camera_base
     pc = X_base @ T_cb[:3, :3].T + T_cb[:3, 3]
     z = pc[:, 2]
     fx, fy = camera.K[0, 0], camera.K[1, 1]
     uv = pc[:, :2] / z[:, None] * [fx, fy] + camera.K[:2, 2]
-    Jx = T_cb[:3, :3] @ twist_jacobian(X_base - centre)  # camera-frame point motion
     Jp = np.zeros((X_base.shape[0], 2, 3))
     Jp[:, 0, 0], Jp[:, 0, 2] = fx / z, -fx * pc[:, 0] / z**2
     Jp[:, 1, 1], Jp[:, 1, 2] = fy / z, -fy * pc[:, 1] / z**2
-    return uv, Jp @ Jx
+    return uv, Jp @ T_cb[:3, :3]
+
+
+def projection_jacobian(
+    camera: PinholeCamera, X_base: np.ndarray, centre: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Pixels (N, 2) of base points (N, 3) and their Jacobian (N, 2, 6) with respect to a twist
+    (v, w) of the tool about `centre` (the TCP, base frame): X' = X + v + w x (X - centre)."""
+    uv, J = pixel_jacobian(camera, X_base)
+    return uv, J @ twist_jacobian(X_base - centre)
 
 
 def contour_offsets(

@@ -76,6 +76,8 @@ class ToolModel:
         if aperture_m is not None:
             _settle_effector(embodiment, tool, robot, data, aperture_m)
         self.aperture_m = aperture_m
+        self.robot_qpos = data.qpos.copy()
+        """The whole robot's joint positions with the effector at this opening (arm at `home`)."""
         mujoco.mj_kinematics(robot, data)
         root = robot.body(embodiment.tool_body(tool)).id
         tcp = robot.site(embodiment.arm_for(tool).tcp_site).id

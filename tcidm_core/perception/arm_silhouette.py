@@ -1,0 +1,392 @@
+"""Whole-arm silhouette tracking in joint space, for videos without per-frame depth.
+
+A tool 60-100 px across fixes its range along the line of sight poorly from its own silhouette:
+0.4 px of edge error is 0.5 cm at 1.3 m, and the error chains from frame to frame. The arm that
+carries the tool is several times larger and hangs from a base whose pose in the camera is known
+(`T_base_camera`). Fitting the arm's joint positions to the silhouette of everything that arm
+moves (links, wrist, tool) gives the tool's range through the kinematic chain, with no drift.
+
+The measurements are those of `silhouette.py` (where the colour posterior puts the contour along
+correspondence lines normal to the model's contour); the unknowns are the arm's joint angles
+(rad), with each contour generator's Jacobian from MuJoCo. Lines that a static occluder (seen in
+the frame-0 depth in front of the model) or the image border cut are dropped.
+
+Frames: points in the base frame (m); the camera is OpenCV optical; pixel sizes are for 640 px
+wide frames and scale with the width.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import mujoco
+import numpy as np
+
+from tcidm_core.camera import PinholeCamera
+from tcidm_core.embodiment import Embodiment
+from tcidm_core.perception.colour_model import ColourModel
+from tcidm_core.perception.imaging import dilate
+from tcidm_core.perception.silhouette import (
+    SUPERSAMPLE,
+    SilhouetteOptions,
+    contour_offsets,
+    contour_points,
+    draw_geoms,
+    pixel_jacobian,
+)
+from tcidm_core.perception.tool_model import DRAWN_GROUPS, ToolModel
+
+HIDDEN_GROUP = 5
+"""Geom group of the robot's geoms that are not part of the tracked arm (rays skip it)."""
+
+
+class ArmModel:
+    """The robot's geometry that one arm moves (its links, its tool, and the static base), posed
+    by that arm's joint positions (rad) and the tool's effector level."""
+
+    def __init__(self, embodiment: Embodiment, tool: str, tool_models: list[ToolModel]) -> None:
+        robot = embodiment.robot_spec().compile()
+        arm = embodiment.arm_for(tool)
+        ids = [robot.joint(name).id for name in arm.joint_names]
+        self.joint_index = np.array([embodiment.joint_names.index(j) for j in arm.joint_names])
+        """Positions of this arm's joints in the embodiment's joint vector."""
+        self.qadr = robot.jnt_qposadr[ids]
+        self.dofadr = robot.jnt_dofadr[ids]
+        self.lower, self.upper = robot.jnt_range[ids].T.copy()
+        tool_root = robot.body(embodiment.tool_body(tool)).id
+        allowed = set(ids)
+        for b in range(robot.nbody):
+            if _in_subtree(robot, b, tool_root):
+                allowed |= set(
+                    range(robot.body_jntadr[b], robot.body_jntadr[b] + robot.body_jntnum[b])
+                )
+        self.tool_body = np.array([_in_subtree(robot, b, tool_root) for b in range(robot.nbody)])
+        """Per body: whether it belongs to the tool (the effector's subtree)."""
+        include = [all(j in allowed for j in _path_joints(robot, b)) for b in range(robot.nbody)]
+        self.geoms = [
+            g
+            for g in range(robot.ngeom)
+            if include[robot.geom_bodyid[g]] and robot.geom_group[g] in DRAWN_GROUPS
+        ]
+        hidden = np.ones(robot.ngeom, bool)
+        hidden[self.geoms] = False
+        robot.geom_group[hidden] = HIDDEN_GROUP
+        self.model = robot
+        self.data = mujoco.MjData(robot)
+        self.tcp_site = robot.site(arm.tcp_site).id
+        self.level_qpos = [m.robot_qpos for m in tool_models]
+        self._jacp = np.zeros((3, robot.nv))
+        self._jacr = np.zeros((3, robot.nv))
+
+    def set(self, q: np.ndarray, level: int) -> None:
+        """Pose the model at arm joints `q` (rad) with the effector at `level`."""
+        self.data.qpos[:] = self.level_qpos[level]
+        self.data.qpos[self.qadr] = q
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_comPos(self.model, self.data)
+
+    def T_base_tcp(self) -> np.ndarray:
+        T = np.eye(4)
+        T[:3, :3] = self.data.site_xmat[self.tcp_site].reshape(3, 3)
+        T[:3, 3] = self.data.site_xpos[self.tcp_site]
+        return T
+
+    def box(self, camera: PinholeCamera, margin_px: float) -> tuple[int, int, int, int] | None:
+        """Pixel box (x0, y0, x1, y1) that holds the posed model (bounding spheres), grown by
+        `margin_px`, clipped to the image; None when the model is behind the camera."""
+        centres = self.data.geom_xpos[self.geoms]
+        uv, z = camera.project(centres)
+        if np.any(z <= 0.05):
+            return None
+        r = self.model.geom_rbound[self.geoms] * camera.K[0, 0] / z + margin_px
+        x0, y0 = np.maximum(np.floor((uv - r[:, None]).min(0)).astype(int), 0)
+        x1 = min(camera.width, int(np.ceil((uv[:, 0] + r).max())))
+        y1 = min(camera.height, int(np.ceil((uv[:, 1] + r).max())))
+        if x1 - x0 < 4 or y1 - y0 < 4:
+            return None
+        return int(x0), int(y0), x1, y1
+
+    def mask(
+        self, camera: PinholeCamera, box: tuple[int, int, int, int], supersample: int = 1
+    ) -> np.ndarray:
+        return draw_geoms(self.model, self.data, self.geoms, camera, box, supersample)
+
+    def raycast(self, camera: PinholeCamera, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Where pixel rays (N, 2) first hit the posed model: base-frame points (N, 3) and body
+        ids (N,), -1 for a miss."""
+        n = uv.shape[0]
+        rays = np.column_stack(
+            [
+                (uv[:, 0] - camera.K[0, 2]) / camera.K[0, 0],
+                (uv[:, 1] - camera.K[1, 2]) / camera.K[1, 1],
+                np.ones(n),
+            ]
+        )
+        vec = np.ascontiguousarray(rays @ camera.T_base_camera[:3, :3].T)
+        origin = np.ascontiguousarray(camera.T_base_camera[:3, 3], dtype=np.float64)
+        geomid = np.zeros(n, np.int32)
+        dist = np.zeros(n)
+        groups = np.array([g in DRAWN_GROUPS for g in range(6)], np.uint8)
+        mujoco.mj_multiRay(
+            self.model,
+            self.data,
+            origin,
+            vec.reshape(-1),
+            groups,
+            1,
+            -1,
+            geomid,
+            dist,
+            None,
+            n,
+            10.0,
+        )
+        hit = dist > 0
+        body = np.where(hit, self.model.geom_bodyid[np.maximum(geomid, 0)], -1)
+        return origin + vec * dist[:, None], body
+
+    def point_jacobians(self, X: np.ndarray, body: np.ndarray) -> np.ndarray:
+        """(N, 3, n_joints) Jacobians of base-frame points X (N, 3) fixed on bodies `body`
+        (N,) with respect to the arm's joints."""
+        J = np.zeros((X.shape[0], 3, self.dofadr.size))
+        for b in np.unique(body):
+            rows = np.flatnonzero(body == b)
+            mujoco.mj_jacBody(self.model, self.data, self._jacp, self._jacr, int(b))
+            jp, jr = self._jacp[:, self.dofadr], self._jacr[:, self.dofadr]
+            d = X[rows] - self.data.xpos[b]
+            J[rows] = jp[None] + np.cross(jr.T[None, :, :], d[:, None, :]).transpose(0, 2, 1)
+        return J
+
+
+def _path_joints(model: mujoco.MjModel, body: int) -> list[int]:
+    joints: list[int] = []
+    while body > 0:
+        joints += range(model.body_jntadr[body], model.body_jntadr[body] + model.body_jntnum[body])
+        body = model.body_parentid[body]
+    return joints
+
+
+def _in_subtree(model: mujoco.MjModel, body: int, root: int) -> bool:
+    while body > 0 and body != root:
+        body = model.body_parentid[body]
+    return body == root
+
+
+@dataclass(frozen=True)
+class ArmOptions:
+    """Line schedule and weights of the arm fit (see `SilhouetteOptions`); `prior_rad`: standard
+    deviation of each joint about its constant-velocity prediction, as weighed against
+    `prior_lines` unit-weight contour lines that each move 1 px per `prior_rad`; `occluder_m`:
+    how far in front of the model the frame-0 depth must lie to cut a line."""
+
+    lines: SilhouetteOptions = SilhouetteOptions(steps_px=(4.0, 2.0, 1.0, 1.0), points=600)
+    prior_rad: float = 0.05
+    prior_lines: float = 20.0
+    occluder_m: float = 0.03
+    max_step_rad: float = 0.05
+    track_weight: float = 0.1
+
+
+@dataclass
+class ArmLines:
+    """Correspondence lines: points (N, 2) px, outward normals (N, 2), generators (N, 3, base),
+    their bodies (N,), contour offsets (N,) px and weights (N,) px^-2."""
+
+    uv: np.ndarray
+    normals: np.ndarray
+    X: np.ndarray
+    body: np.ndarray
+    offset: np.ndarray
+    weight: np.ndarray
+
+
+class ArmSilhouetteRefiner:
+    """Per-tool state of the joint-space silhouette fit through a video: the arm's joints, the
+    colour model of the robot against its surroundings (learnt at frame 0, blended on), the
+    contour bias at frame 0 and the static occluders' depth."""
+
+    def __init__(
+        self,
+        embodiment: Embodiment,
+        tool: str,
+        tool_models: list[ToolModel],
+        camera: PinholeCamera,
+        q0: np.ndarray,
+        level: int,
+        rgb0: np.ndarray,
+        depth0_m: np.ndarray,
+        options: ArmOptions | None = None,
+        band_px: float = 20.0,
+        rate: float = 0.1,
+    ) -> None:
+        self.options = options or ArmOptions()
+        self.arm = ArmModel(embodiment, tool, tool_models)
+        self.camera = camera
+        self.scale = camera.width / 640.0
+        self.band_px = band_px * self.scale
+        self.rate = rate
+        self.q = np.asarray(q0, float)[self.arm.joint_index].copy()
+        self.q_prev: np.ndarray | None = None
+        self.arm.set(self.q, level)
+        mask0 = self._full_mask()
+        self.colours = ColourModel.from_mask(rgb0, mask0, self.band_px)
+        # Static occluders: frame-0 depth, except where the robot itself was (unknown behind it).
+        occ = np.where(depth0_m > 0, depth0_m, np.inf).astype(np.float32)
+        occ[dilate(mask0, 4 * self.scale)] = np.inf
+        self.occluder_depth = occ
+        posterior = self._posterior(rgb0)
+        self.bias_px = []
+        for step in self._steps():
+            lines = self._lines(posterior, step)
+            ok = lines is not None and lines.weight.sum() > 0
+            self.bias_px.append(
+                float(np.sum(lines.weight * lines.offset) / lines.weight.sum()) if ok else 0.0  # type: ignore[union-attr]
+            )
+
+    def _steps(self) -> list[float]:
+        return [max(0.5, s * self.scale) for s in self.options.lines.steps_px]
+
+    def _full_mask(self) -> np.ndarray:
+        cam = self.camera
+        return self.arm.mask(cam, (0, 0, cam.width, cam.height)) > 0
+
+    def _posterior(self, rgb: np.ndarray, colours: ColourModel | None = None) -> np.ndarray:
+        posterior = np.full(rgb.shape[:2], 0.5, np.float32)
+        box = self.arm.box(self.camera, 2.0 * self.band_px)
+        if box is not None:
+            x0, y0, x1, y1 = box
+            posterior[y0:y1, x0:x1] = (colours or self.colours).posterior(rgb[y0:y1, x0:x1])
+        return posterior
+
+    def _lines(self, posterior: np.ndarray, step_px: float) -> ArmLines | None:
+        """The correspondence lines of the model as posed now, read in `posterior`."""
+        o = self.options.lines
+        cam = self.camera
+        box = self.arm.box(cam, (o.half + 2) * step_px)
+        if box is None:
+            return None
+        x0, y0, x1, y1 = box
+        fine = self.arm.mask(cam, box, SUPERSAMPLE)
+        uv, n = contour_points(fine, (x0, y0))
+        if uv.shape[0] < 20:
+            return None
+        # Lines the image border cuts carry no contour.
+        reach = o.half * step_px + 1.0
+        inside = (
+            (uv[:, 0] > reach)
+            & (uv[:, 0] < cam.width - 1 - reach)
+            & (uv[:, 1] > reach)
+            & (uv[:, 1] < cam.height - 1 - reach)
+        )
+        uv, n = uv[inside], n[inside]
+        if uv.shape[0] < 20:
+            return None
+        # The tool's own lines fix its rotation: as many of them as of the rest of the arm.
+        pick = np.linspace(0, uv.shape[0] - 1, min(4 * o.points, uv.shape[0])).astype(int)
+        uv, n = uv[pick], n[pick]
+        X, body = self.arm.raycast(cam, uv - self.scale * n)
+        on_tool = self.arm.tool_body[body] & (body >= 0)
+        keep = np.zeros(uv.shape[0], bool)
+        for part in (on_tool, ~on_tool & (body >= 0)):
+            idx = np.flatnonzero(part)
+            keep[idx[np.linspace(0, idx.size - 1, min(o.points // 2, idx.size)).astype(int)]] = (
+                idx.size > 0
+            )
+        uv, n, X, body = uv[keep], n[keep], X[keep], body[keep]
+        if uv.shape[0] < 20:
+            return None
+        # Lines that a static occluder crosses: the model is hidden there.
+        _, z = cam.project(X)
+        k = np.arange(-o.half, o.half + 1) * step_px
+        pos = (uv[:, None, :] + k[None, :, None] * n[:, None, :]).astype(np.float32)
+        occ = cv2.remap(self.occluder_depth, pos[..., 0], pos[..., 1], cv2.INTER_NEAREST)
+        clear = occ.min(axis=1) > z - self.options.occluder_m
+        uv, n, X, body = uv[clear], n[clear], X[clear], body[clear]
+        if uv.shape[0] < 20:
+            return None
+        own = np.zeros(posterior.shape, np.float32)
+        own[y0:y1, x0:x1] = cv2.resize(
+            fine.astype(np.float32), (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA
+        )
+        mean, var, contrast = contour_offsets(posterior, own, uv, n, step_px, o.half)
+        min_var = o.min_var_px2 * self.scale**2
+        weight = np.clip(contrast - o.min_contrast, 0.0, None) ** 2 / np.maximum(var, min_var)
+        return ArmLines(uv, n, X, body, mean, weight)
+
+    def predict(self) -> np.ndarray:
+        """Constant-velocity prediction of the joints (rad), within their limits."""
+        q = self.q if self.q_prev is None else self.q + (self.q - self.q_prev)
+        return np.clip(q, self.arm.lower, self.arm.upper)
+
+    def fit(
+        self,
+        q: np.ndarray,
+        level: int,
+        posterior: np.ndarray,
+        tracks_uv: np.ndarray,
+        anchors_tcp: np.ndarray,
+        q_prior: np.ndarray,
+    ) -> np.ndarray:
+        """Gauss-Newton on the arm's joints (rad): contour lines, tool tracks (M, 2 px) on their
+        anchors (M, 3, TCP frame), and the prior about `q_prior`."""
+        o = self.options
+        sig = o.lines.track_sigma_px * self.scale
+        w_prior = o.prior_lines / o.prior_rad**2
+        tcp_body = int(self.arm.model.site_bodyid[self.arm.tcp_site])
+        for i, step in enumerate(self._steps()):
+            self.arm.set(q, level)
+            lines = self._lines(posterior, step)
+            if lines is None:
+                break
+            _, Jp = pixel_jacobian(self.camera, lines.X)
+            Jn = np.einsum(
+                "ni,nij,njk->nk", lines.normals, Jp, self.arm.point_jacobians(lines.X, lines.body)
+            )
+            r = lines.offset - self.bias_px[i]
+            A = (Jn * lines.weight[:, None]).T @ Jn
+            b = (Jn * lines.weight[:, None]).T @ r
+            if anchors_tcp.shape[0]:
+                T = self.arm.T_base_tcp()
+                X = anchors_tcp @ T[:3, :3].T + T[:3, 3]
+                proj, Jt = pixel_jacobian(self.camera, X)
+                Jt = (Jt @ self.arm.point_jacobians(X, np.full(X.shape[0], tcp_body))).reshape(
+                    -1, q.size
+                )
+                e = tracks_uv - proj
+                hub = np.minimum(1.0, 2.0 * sig / np.maximum(np.linalg.norm(e, axis=1), 1e-9))
+                wt = o.track_weight * np.repeat(hub, 2) / sig**2
+                A += (Jt * wt[:, None]).T @ Jt
+                b += (Jt * wt[:, None]).T @ e.reshape(-1)
+            A += w_prior * np.eye(q.size)
+            b += w_prior * (q_prior - q)
+            dq = np.linalg.solve(A, b)
+            dq = np.clip(dq, -o.max_step_rad, o.max_step_rad)
+            q = np.clip(q + dq, self.arm.lower, self.arm.upper)
+        return q
+
+    def refine(self, tracker: object, rgb: np.ndarray) -> np.ndarray:
+        """This frame's TCP pose (4x4, base frame) from the joint fit; sets the tracker's effector
+        level, and the colour model learns this frame's colours at the fitted pose."""
+        from tcidm_core.perception.silhouette import SilhouetteRefiner
+        from tcidm_core.perception.tracker import ToolTracker
+
+        assert isinstance(tracker, ToolTracker)
+        q_pred = self.predict()
+        self.arm.set(q_pred, tracker.level)
+        start = self._full_mask()
+        _, bg_now = ColourModel.histograms(rgb, dilate(start, self.band_px / 3.0), self.band_px)
+        colours = ColourModel(self.colours.fg, 0.5 * (self.colours.bg + bg_now))
+        posterior = self._posterior(rgb, colours)
+        q = q_pred
+        for _ in range(2):
+            q = self.fit(
+                q, tracker.level, posterior, tracker.uv.astype(np.float64), tracker.anchor, q_pred
+            )
+            self.arm.set(q, tracker.level)
+            if not SilhouetteRefiner.choose_level(tracker, self.arm.T_base_tcp(), posterior):
+                break
+        self.arm.set(q, tracker.level)
+        self.q_prev, self.q = self.q, q
+        self.colours.update(rgb, self._full_mask(), self.band_px, self.rate)
+        return self.arm.T_base_tcp()

@@ -1,0 +1,109 @@
+"""Whole-arm silhouette fit in joint space (frame-0 depth only): which geometry an arm moves, its
+point Jacobians, outward contour normals, and the fit recovering a tool's range."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from tcidm_core.bench_perception import pose_errors
+from tcidm_core.camera import PinholeCamera
+from tcidm_core.embodiment import Embodiment
+from tcidm_core.perception.arm_silhouette import ArmModel, ArmSilhouetteRefiner
+from tcidm_core.perception.settings import PerceptionSettings
+from tcidm_core.perception.silhouette import SUPERSAMPLE, contour_points
+from tcidm_core.perception.tool_model import articulated_models
+from tcidm_core.perception.tracker import ToolTracker
+from tcidm_core.registry import load_registry
+from tcidm_core.tool_plan import ToolPlan, ToolTrack
+
+
+@pytest.fixture(scope="module")
+def franka() -> Embodiment:
+    return load_registry().create("franka_2f85")
+
+
+def test_contour_normals_point_outwards_on_thin_parts_cut_by_the_border() -> None:
+    # Teeth 3 sub-pixels wide (a mallet shaft, a finger edge-on), cut by the top border: a probe
+    # 3 sub-pixels in from one side of a tooth is already out of its other side.
+    fine = np.zeros((200, 400), np.uint8)
+    fine[150:, 8:392] = 1
+    for x in range(8, 392, 9):
+        fine[:150, x : x + 3] = 1
+    uv, n = contour_points(fine, (0, 0))
+    px = np.round(((uv - n / SUPERSAMPLE) + 0.5) * SUPERSAMPLE - 0.5).astype(int)
+    inside = fine[np.clip(px[:, 1], 0, 199), np.clip(px[:, 0], 0, 399)] > 0
+    assert inside.mean() > 0.95, inside.mean()
+
+
+def test_arm_model_draws_only_what_its_arm_moves() -> None:
+    ur5s = load_registry().create("ur5_dual_mallets")
+    arm = ArmModel(ur5s, "left_mallet", articulated_models(ur5s, "left_mallet"))
+    names = {arm.model.body(int(arm.model.geom_bodyid[g])).name for g in arm.geoms}
+    assert any(n.startswith("left/") for n in names)
+    # The other arm's links move with joints this fit does not know; its fixed base stays.
+    assert {n for n in names if n.startswith("right/")} == {"right/base_link"}, names
+    assert arm.tool_body[arm.model.body("left/wrist_3_link").id]
+    assert list(arm.joint_index) == list(range(6))
+
+
+def test_point_jacobians_match_finite_differences(franka: Embodiment) -> None:
+    arm = ArmModel(franka, "gripper", articulated_models(franka, "gripper", levels=2))
+    q = franka.home_q + 0.1
+    arm.set(q, 0)
+    body = np.array([arm.model.body(b).id for b in ("panda_link4", "panda_link7")])
+    offset = np.array([[0.03, -0.02, 0.05], [0.0, 0.04, -0.01]])
+    local = [arm.data.xmat[b].reshape(3, 3).T @ o for b, o in zip(body, offset, strict=True)]
+    X = arm.data.xpos[body] + offset
+    J = arm.point_jacobians(X, body)
+    eps = 1e-6
+    for k in range(q.size):
+        dq = np.zeros(q.size)
+        dq[k] = eps
+        arm.set(q + dq, 0)
+        X1 = np.array(
+            [
+                arm.data.xpos[b] + arm.data.xmat[b].reshape(3, 3) @ p
+                for b, p in zip(body, local, strict=True)
+            ]
+        )
+        np.testing.assert_allclose((X1 - X) / eps, J[:, :, k], atol=1e-5)
+
+
+def test_arm_fit_recovers_the_tool_range_that_its_own_silhouette_leaves_loose(
+    franka: Embodiment,
+) -> None:
+    """Frame 1 is the arm posed 4 cm further along the line of sight than the fit starts: drawn
+    as a clean silhouette, the joint fit brings the TCP back within 3 mm."""
+    camera = PinholeCamera.look_at(
+        640, 480, 50.0, np.array([1.5, 0.6, 0.9]), np.array([0.45, 0.0, 0.3])
+    )
+    models = articulated_models(franka, "gripper", levels=3)
+    q_true = franka.home_q.copy()
+    arm = ArmModel(franka, "gripper", models)
+    arm.set(q_true, 2)
+    T_true = arm.T_base_tcp()
+    fine = arm.mask(camera, (0, 0, 640, 480), SUPERSAMPLE).astype(np.float32)
+    cover = cv2.resize(fine, (640, 480), interpolation=cv2.INTER_AREA)
+    rgb = np.repeat((40 + 180 * cover)[..., None], 3, axis=2).astype(np.uint8)
+    depth0 = np.full((480, 640), 3.0, np.float32)
+    tracker = ToolTracker("gripper", models, camera, T_true, depth0, PerceptionSettings(), 0.085)
+    refiner = ArmSilhouetteRefiner(franka, "gripper", models, camera, q_true, 2, rgb, depth0)
+    # Start where a 4 cm error along the line of sight puts the joints (IK of the moved TCP).
+    los = T_true[:3, 3] - camera.T_base_camera[:3, 3]
+    los /= np.linalg.norm(los)
+    T_far = T_true.copy()
+    T_far[:3, 3] += 0.04 * los
+    plan = ToolPlan(
+        fps=30.0,
+        times=np.array([0.0]),
+        tools=(ToolTrack("gripper", T_far[None], np.ones(1, bool), np.zeros(1)),),
+    )
+    q_far = franka.solve(plan, q_true).q[0]
+    refiner.q = refiner.q_prev = q_far
+    T = refiner.refine(tracker, rgb)
+    dp0, _ = pose_errors(T_far[None], T_true[None])
+    dp, dr = pose_errors(T[None], T_true[None])
+    assert dp0[0] > 3.5
+    assert dp[0] < 0.3 and dr[0] < 1.0, (dp[0], dr[0])
