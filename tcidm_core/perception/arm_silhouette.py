@@ -28,14 +28,15 @@ from tcidm_core.embodiment import Embodiment
 from tcidm_core.perception.colour_model import ColourModel
 from tcidm_core.perception.imaging import dilate
 from tcidm_core.perception.silhouette import (
-    SUPERSAMPLE,
     SilhouetteOptions,
+    SilhouetteRefiner,
     contour_offsets,
     contour_points,
     draw_geoms,
     pixel_jacobian,
 )
 from tcidm_core.perception.tool_model import DRAWN_GROUPS, ToolModel
+from tcidm_core.perception.tracker import ToolTracker
 
 HIDDEN_GROUP = 5
 """Geom group of the robot's geoms that are not part of the tracked arm (rays skip it)."""
@@ -178,8 +179,12 @@ class ArmOptions:
     """Line schedule and weights of the arm fit (see `SilhouetteOptions`); `prior_rad`: standard
     deviation of each joint about its constant-velocity prediction, as weighed against
     `prior_lines` unit-weight contour lines that each move 1 px per `prior_rad`; `occluder_m`:
-    how far in front of the model the frame-0 depth must lie to cut a line."""
+    how far in front of the model the frame-0 depth must lie to cut a line; `track_weight`: the
+    tool's point tracks against the contour (the tracks hold the pose from frame to frame, but
+    their anchors carry the previous frame's error); `supersample`: sub-pixels per pixel of the
+    drawn silhouette; `max_step_rad`: largest joint change per Gauss-Newton step."""
 
+    supersample: int = 4
     lines: SilhouetteOptions = SilhouetteOptions(steps_px=(4.0, 2.0, 1.0, 1.0), points=600)
     prior_rad: float = 0.05
     prior_lines: float = 20.0
@@ -228,6 +233,10 @@ class ArmSilhouetteRefiner:
         self.rate = rate
         self.q = np.asarray(q0, float)[self.arm.joint_index].copy()
         self.q_prev: np.ndarray | None = None
+        self.unseen = 0
+        """Frames in a row whose fit had no contour lines."""
+        self.seen = False
+        """Whether the last fit had contour lines."""
         self.arm.set(self.q, level)
         mask0 = self._full_mask()
         self.colours = ColourModel.from_mask(rgb0, mask0, self.band_px)
@@ -267,8 +276,9 @@ class ArmSilhouetteRefiner:
         if box is None:
             return None
         x0, y0, x1, y1 = box
-        fine = self.arm.mask(cam, box, SUPERSAMPLE)
-        uv, n = contour_points(fine, (x0, y0))
+        sub = self.options.supersample
+        fine = self.arm.mask(cam, box, sub)
+        uv, n = contour_points(fine, (x0, y0), sub)
         if uv.shape[0] < 20:
             return None
         # Lines the image border cuts carry no contour.
@@ -315,8 +325,11 @@ class ArmSilhouetteRefiner:
         return ArmLines(uv, n, X, body, mean, weight)
 
     def predict(self) -> np.ndarray:
-        """Constant-velocity prediction of the joints (rad), within their limits."""
-        q = self.q if self.q_prev is None else self.q + (self.q - self.q_prev)
+        """Constant-velocity prediction of the joints (rad), within their limits, damped while
+        frames go without contour lines (the motion must not run away unseen)."""
+        if self.q_prev is None:
+            return self.q.copy()
+        q = self.q + 0.7**self.unseen * (self.q - self.q_prev)
         return np.clip(q, self.arm.lower, self.arm.upper)
 
     def fit(
@@ -334,11 +347,13 @@ class ArmSilhouetteRefiner:
         sig = o.lines.track_sigma_px * self.scale
         w_prior = o.prior_lines / o.prior_rad**2
         tcp_body = int(self.arm.model.site_bodyid[self.arm.tcp_site])
+        self.seen = False
         for i, step in enumerate(self._steps()):
             self.arm.set(q, level)
             lines = self._lines(posterior, step)
             if lines is None:
                 break
+            self.seen = True
             _, Jp = pixel_jacobian(self.camera, lines.X)
             Jn = np.einsum(
                 "ni,nij,njk->nk", lines.normals, Jp, self.arm.point_jacobians(lines.X, lines.body)
@@ -365,13 +380,9 @@ class ArmSilhouetteRefiner:
             q = np.clip(q + dq, self.arm.lower, self.arm.upper)
         return q
 
-    def refine(self, tracker: object, rgb: np.ndarray) -> np.ndarray:
+    def refine(self, tracker: ToolTracker, rgb: np.ndarray) -> np.ndarray:
         """This frame's TCP pose (4x4, base frame) from the joint fit; sets the tracker's effector
         level, and the colour model learns this frame's colours at the fitted pose."""
-        from tcidm_core.perception.silhouette import SilhouetteRefiner
-        from tcidm_core.perception.tracker import ToolTracker
-
-        assert isinstance(tracker, ToolTracker)
         q_pred = self.predict()
         self.arm.set(q_pred, tracker.level)
         start = self._full_mask()
@@ -388,5 +399,6 @@ class ArmSilhouetteRefiner:
                 break
         self.arm.set(q, tracker.level)
         self.q_prev, self.q = self.q, q
+        self.unseen = 0 if self.seen else self.unseen + 1
         self.colours.update(rgb, self._full_mask(), self.band_px, self.rate)
         return self.arm.T_base_tcp()

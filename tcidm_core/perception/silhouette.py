@@ -128,12 +128,14 @@ def silhouette_mask(
     return draw_geoms(model.model, model.data, range(model.model.ngeom), camera, box, supersample)
 
 
-def contour_points(fine: np.ndarray, origin: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
-    """Sub-pixel points (N, 2) px on the outer contour of a silhouette drawn with SUPERSAMPLE
-    sub-pixels per pixel (`silhouette_mask`) from pixel `origin` (x0, y0), with unit outward
-    normals (N, 2)."""
+def contour_points(
+    fine: np.ndarray, origin: tuple[int, int], supersample: int = SUPERSAMPLE
+) -> tuple[np.ndarray, np.ndarray]:
+    """Sub-pixel points (N, 2) px on the outer contour of a silhouette drawn with `supersample`
+    sub-pixels per pixel (`draw_geoms`) from pixel `origin` (x0, y0), with unit outward normals
+    (N, 2)."""
     x0, y0 = origin
-    s = SUPERSAMPLE
+    s = supersample
     mask = fine
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     pts, nrm = [], []
