@@ -1,5 +1,6 @@
 """Silhouette refinement (no per-frame depth): the region term fixes range along the line of sight,
-and the frame-0-only pipeline stays within a bound on a rendered clip."""
+and the frame-0-only pipeline (the whole arm's silhouette by default) stays within a bound on a
+rendered clip."""
 
 from __future__ import annotations
 
@@ -81,10 +82,15 @@ def test_silhouette_recovers_range_along_the_line_of_sight(
 def test_frame0_only_pipeline_stays_within_bounds(franka: Embodiment, clip_dir: Path) -> None:
     truth = GroundTruth.load(clip_dir / "ground_truth.npz")
     bundle = dataclasses.replace(load_bundle(clip_dir), relative_depth=None)
-    result = perceive(bundle, franka, PerceptionSettings())
-    dp, dr = pose_errors(result.plan.tools[0].T_base_tcp, truth.T_base_tcp)
     moved = np.linalg.norm(truth.T_base_tcp[-1, :3, 3] - truth.T_base_tcp[0, :3, 3]) * 100
     assert moved > 5.0
-    # Measured 1.6 cm mean, 5.0 max, 8.0 deg mean; the edge refinement gives 3.6 / 7.0 cm here.
-    assert dp.mean() < 2.5 and dp.max() < 6.5, (dp.mean(), dp.max())
-    assert dr.mean() < 10.0, dr.mean()
+    errors = {}
+    for mode in ("arm", "silhouette"):
+        result = perceive(bundle, franka, PerceptionSettings(frame0_refine=mode))
+        errors[mode] = pose_errors(result.plan.tools[0].T_base_tcp, truth.T_base_tcp)
+    dp, dr = errors["arm"]  # the default
+    # Measured: the arm fit 0.90 cm mean, 2.4 max, 5.5 deg; the tool's own silhouette 1.6 cm,
+    # 5.0 max, 8.0 deg; the edge refinement 3.7 / 8.1 cm.
+    assert dp.mean() < 1.3 and dp.max() < 3.5, (dp.mean(), dp.max())
+    assert dr.mean() < 8.0, dr.mean()
+    assert dp.mean() < 0.75 * errors["silhouette"][0].mean(), errors["silhouette"][0].mean()
