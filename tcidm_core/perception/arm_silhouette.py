@@ -56,14 +56,11 @@ class ArmModel:
         self.dofadr = robot.jnt_dofadr[ids]
         self.lower, self.upper = robot.jnt_range[ids].T.copy()
         tool_root = robot.body(embodiment.tool_body(tool)).id
-        allowed = set(ids)
-        for b in range(robot.nbody):
-            if _in_subtree(robot, b, tool_root):
-                allowed |= set(
-                    range(robot.body_jntadr[b], robot.body_jntadr[b] + robot.body_jntnum[b])
-                )
         self.tool_body = np.array([_in_subtree(robot, b, tool_root) for b in range(robot.nbody)])
         """Per body: whether it belongs to the tool (the effector's subtree)."""
+        allowed = set(ids)  # the arm's joints and the effector's
+        for b in np.flatnonzero(self.tool_body):
+            allowed |= set(range(robot.body_jntadr[b], robot.body_jntadr[b] + robot.body_jntnum[b]))
         include = [all(j in allowed for j in _path_joints(robot, b)) for b in range(robot.nbody)]
         self.geoms = [
             g
