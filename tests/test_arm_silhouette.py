@@ -3,6 +3,10 @@ point Jacobians, outward contour normals, and the fit recovering a tool's range.
 
 from __future__ import annotations
 
+import dataclasses
+import tempfile
+from pathlib import Path
+
 import cv2
 import numpy as np
 import pytest
@@ -11,11 +15,14 @@ from tcidm_core.bench_perception import pose_errors
 from tcidm_core.camera import PinholeCamera
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.perception.arm_silhouette import ArmModel, ArmSilhouetteRefiner
+from tcidm_core.perception.bundle import load_bundle
+from tcidm_core.perception.pipeline import perceive
 from tcidm_core.perception.settings import PerceptionSettings
 from tcidm_core.perception.silhouette import SUPERSAMPLE, contour_points
 from tcidm_core.perception.tool_model import articulated_models
 from tcidm_core.perception.tracker import ToolTracker
 from tcidm_core.registry import load_registry
+from tcidm_core.render import RenderOptions, render_bundle
 from tcidm_core.tool_plan import ToolPlan, ToolTrack
 
 
@@ -107,3 +114,17 @@ def test_arm_fit_recovers_the_tool_range_that_its_own_silhouette_leaves_loose(
     dp, dr = pose_errors(T[None], T_true[None])
     assert dp0[0] > 3.5
     assert dp[0] < 0.3 and dr[0] < 1.0, (dp[0], dr[0])
+
+
+def test_frame0_arm_fit_says_when_it_falls_back_to_the_tools_silhouette(franka: Embodiment) -> None:
+
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = render_bundle(
+            franka, Path(tmp) / "b", RenderOptions(seed=0, width=160, height=120, duration_s=0.2)
+        )
+        bundle = dataclasses.replace(load_bundle(folder), relative_depth=None)
+    assert bundle.q0 is not None and bundle.T_base_tcp0
+    with_q0 = perceive(bundle, franka, PerceptionSettings())
+    assert not any("frame0_refine" in w for w in with_q0.warnings), with_q0.warnings
+    without = perceive(dataclasses.replace(bundle, q0=None), franka, PerceptionSettings())
+    assert any("no q0 in meta.json" in w for w in without.warnings), without.warnings

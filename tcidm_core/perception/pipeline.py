@@ -4,7 +4,8 @@ Per tool: a mask from the tool's own model at its known frame-0 pose, Lucas-Kana
 forward-backward check (re-seeded every frame inside the eroded predicted mask), 3D lifting, a
 robust rigid solve of the absolute TCP pose against each track's TCP-frame anchor (Kabsch with
 RANSAC when depth exists at frame t, PnP against the anchors otherwise), then model-based
-point-to-plane refinement against the depth of frame t. Variants for the benchmark:
+point-to-plane refinement against the depth of frame t; without per-frame depth, the whole arm's
+silhouette fitted in joint space from `q0` (`arm_silhouette.py`), or the tool's own silhouette. Variants for the benchmark:
 `solver="topk"` is the paper-faithful chain (top-K rigid tracks, per-step Kabsch, the frame-0
 scale/shift applied to every frame); `solver="centroid"` is a 2D-tracker baseline.
 """
@@ -169,9 +170,16 @@ def perceive(
     prev = gray0
     silhouettes: dict[str, SilhouetteRefiner] = {}
     arms: dict[str, ArmSilhouetteRefiner] = {}
-    if settings.refine and settings.frame0_refine == "arm" and bundle.q0 is not None:
-        for tool, tr in trackers.items():
-            if not depth_src.per_frame and cameras is None:  # static camera: static occluders
+    warnings: list[str] = []
+    if settings.refine and settings.frame0_refine == "arm" and not depth_src.per_frame:
+        if bundle.q0 is None or cameras is not None:
+            why = "no q0 in meta.json" if bundle.q0 is None else "the camera moves"
+            warnings.append(
+                f"frame0_refine = 'arm' needs q0 and a static camera ({why}): the tool's own "
+                "silhouette is fitted instead"
+            )
+        else:
+            for tool, tr in trackers.items():
                 arms[tool] = ArmSilhouetteRefiner(
                     embodiment,
                     tool,
@@ -214,6 +222,7 @@ def perceive(
                     T, ok, res = refine_multistart(tr, T if ok else None, depth, settings)
                 elif settings.refine and tool in arms:
                     T = arms[tool].refine(tr, bundle.frames[t])
+                    ok = arms[tool].seen  # valid: the arm's contour placed it
                 elif settings.refine and settings.frame0_refine != "edges":
                     if tool not in silhouettes:
                         silhouettes[tool] = SilhouetteRefiner(tr, bundle.frames[0])
@@ -235,7 +244,6 @@ def perceive(
             progress(1)
     ms = 1e3 * (time.perf_counter() - start) / n
     tracks = []
-    warnings: list[str] = []
     heads: dict[str, dict[str, Any]] = {}
     for tool in trackers:
         bad = int((~valid[tool]).sum())
