@@ -28,6 +28,7 @@ from tcidm_core.embodiment import Embodiment
 from tcidm_core.perception.colour_model import ColourModel
 from tcidm_core.perception.imaging import dilate
 from tcidm_core.perception.silhouette import (
+    ContourLines,
     SilhouetteOptions,
     SilhouetteRefiner,
     contour_offsets,
@@ -35,7 +36,7 @@ from tcidm_core.perception.silhouette import (
     draw_geoms,
     pixel_jacobian,
 )
-from tcidm_core.perception.tool_model import DRAWN_GROUPS, ToolModel
+from tcidm_core.perception.tool_model import DRAWN_GROUPS, ToolModel, cast_rays, in_subtree
 from tcidm_core.perception.tracker import ToolTracker
 
 HIDDEN_GROUP = 5
@@ -56,7 +57,7 @@ class ArmModel:
         self.dofadr = robot.jnt_dofadr[ids]
         self.lower, self.upper = robot.jnt_range[ids].T.copy()
         tool_root = robot.body(embodiment.tool_body(tool)).id
-        self.tool_body = np.array([_in_subtree(robot, b, tool_root) for b in range(robot.nbody)])
+        self.tool_body = np.array([in_subtree(robot, b, tool_root) for b in range(robot.nbody)])
         """Per body: whether it belongs to the tool (the effector's subtree)."""
         allowed = set(ids)  # the arm's joints and the effector's
         for b in np.flatnonzero(self.tool_body):
@@ -113,36 +114,9 @@ class ArmModel:
     def raycast(self, camera: PinholeCamera, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Where pixel rays (N, 2) first hit the posed model: base-frame points (N, 3) and body
         ids (N,), -1 for a miss."""
-        n = uv.shape[0]
-        rays = np.column_stack(
-            [
-                (uv[:, 0] - camera.K[0, 2]) / camera.K[0, 0],
-                (uv[:, 1] - camera.K[1, 2]) / camera.K[1, 1],
-                np.ones(n),
-            ]
-        )
-        vec = np.ascontiguousarray(rays @ camera.T_base_camera[:3, :3].T)
-        origin = np.ascontiguousarray(camera.T_base_camera[:3, 3], dtype=np.float64)
-        geomid = np.zeros(n, np.int32)
-        dist = np.zeros(n)
         groups = np.array([g in DRAWN_GROUPS for g in range(6)], np.uint8)
-        mujoco.mj_multiRay(
-            self.model,
-            self.data,
-            origin,
-            vec.reshape(-1),
-            groups,
-            1,
-            -1,
-            geomid,
-            dist,
-            None,
-            n,
-            10.0,
-        )
-        hit = dist > 0
-        body = np.where(hit, self.model.geom_bodyid[np.maximum(geomid, 0)], -1)
-        return origin + vec * dist[:, None], body
+        X, dist, geomid, _ = cast_rays(self.model, self.data, camera, uv, groups)
+        return X, np.where(dist > 0, self.model.geom_bodyid[np.maximum(geomid, 0)], -1)
 
     def point_jacobians(self, X: np.ndarray, body: np.ndarray) -> np.ndarray:
         """(N, 3, n_joints) Jacobians of base-frame points X (N, 3) fixed on bodies `body`
@@ -165,12 +139,6 @@ def _path_joints(model: mujoco.MjModel, body: int) -> list[int]:
     return joints
 
 
-def _in_subtree(model: mujoco.MjModel, body: int, root: int) -> bool:
-    while body > 0 and body != root:
-        body = model.body_parentid[body]
-    return body == root
-
-
 @dataclass(frozen=True)
 class ArmOptions:
     """Line schedule and weights of the arm fit (see `SilhouetteOptions`); `prior_rad`: standard
@@ -191,16 +159,10 @@ class ArmOptions:
 
 
 @dataclass
-class ArmLines:
-    """Correspondence lines: points (N, 2) px, outward normals (N, 2), generators (N, 3, base),
-    their bodies (N,), contour offsets (N,) px and weights (N,) px^-2."""
+class ArmLines(ContourLines):
+    """`ContourLines` with the body (N,) that each generator lies on."""
 
-    uv: np.ndarray
-    normals: np.ndarray
-    X: np.ndarray
     body: np.ndarray
-    offset: np.ndarray
-    weight: np.ndarray
 
 
 class ArmSilhouetteRefiner:
@@ -319,7 +281,7 @@ class ArmSilhouetteRefiner:
         mean, var, contrast = contour_offsets(posterior, own, uv, n, step_px, o.half)
         min_var = o.min_var_px2 * self.scale**2
         weight = np.clip(contrast - o.min_contrast, 0.0, None) ** 2 / np.maximum(var, min_var)
-        return ArmLines(uv, n, X, body, mean, weight)
+        return ArmLines(uv, n, X, mean, weight, body)
 
     def predict(self) -> np.ndarray:
         """Constant-velocity prediction of the joints (rad), within their limits, damped while
@@ -382,9 +344,7 @@ class ArmSilhouetteRefiner:
         level, and the colour model learns this frame's colours at the fitted pose."""
         q_pred = self.predict()
         self.arm.set(q_pred, tracker.level)
-        start = self._full_mask()
-        _, bg_now = ColourModel.histograms(rgb, dilate(start, self.band_px / 3.0), self.band_px)
-        colours = ColourModel(self.colours.fg, 0.5 * (self.colours.bg + bg_now))
+        colours = self.colours.with_surroundings(rgb, self._full_mask(), self.band_px)
         posterior = self._posterior(rgb, colours)
         q = q_pred
         for _ in range(2):

@@ -8,6 +8,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from tcidm_core.perception.imaging import dilate
+
 BINS = 16
 """Histogram bins per RGB channel (16^3 colours)."""
 
@@ -53,6 +55,13 @@ class ColourModel:
         fg, bg = self.histograms(rgb, mask, band_px)
         self.fg = (1.0 - rate) * self.fg + rate * fg
         self.bg = (1.0 - rate) * self.bg + rate * bg
+
+    def with_surroundings(self, rgb: np.ndarray, mask: np.ndarray, band_px: float) -> ColourModel:
+        """This model with its background histogram averaged with this frame's ring around
+        `mask` (clear of it by `band_px` / 3): the background changes as the tool moves, and
+        colours neither histogram knows would read as an even 0.5."""
+        _, bg_now = self.histograms(rgb, dilate(mask, band_px / 3.0), band_px)
+        return ColourModel(self.fg, 0.5 * (self.bg + bg_now))
 
     def posterior(self, rgb: np.ndarray) -> np.ndarray:
         """P(tool | colour) per pixel (H, W) float32, equal priors, clipped to [0.01, 0.99]."""

@@ -24,7 +24,6 @@ import numpy as np
 
 from tcidm_core.camera import PinholeCamera
 from tcidm_core.perception.colour_model import ColourModel
-from tcidm_core.perception.imaging import dilate
 from tcidm_core.perception.rigid import apply, twist_jacobian
 from tcidm_core.perception.tool_model import ToolModel
 
@@ -136,8 +135,7 @@ def contour_points(
     (N, 2)."""
     x0, y0 = origin
     s = supersample
-    mask = fine
-    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    contours, _ = cv2.findContours(fine, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     pts, nrm = [], []
     for contour in contours:
         c: np.ndarray = contour.reshape(-1, 2).astype(np.float64)
@@ -424,10 +422,7 @@ class SilhouetteRefiner:
         The background histogram used in this frame also counts this frame's surroundings of the
         starting pose (a ring clear of it by `band_px` / 3): the background changes as the tool
         moves, and colours neither histogram knows would read as an even 0.5."""
-        start = self._mask(tracker, T_base_tcp)
-        near = dilate(start, self.band_px / 3.0)
-        _, bg_now = ColourModel.histograms(rgb, near, self.band_px)
-        colours = ColourModel(self.colours.fg, 0.5 * (self.colours.bg + bg_now))
+        colours = self.colours.with_surroundings(rgb, self._mask(tracker, T_base_tcp), self.band_px)
         posterior = self._posterior(tracker, rgb, colours)
         T = T_base_tcp
         for _ in range(2):

@@ -82,12 +82,7 @@ class ToolModel:
         root = robot.body(embodiment.tool_body(tool)).id
         tcp = robot.site(embodiment.arm_for(tool).tcp_site).id
         T_tcp_base = np.linalg.inv(_pose(data.site_xpos[tcp], data.site_xmat[tcp]))
-        in_tool = np.zeros(robot.nbody, dtype=bool)
-        for b in range(robot.nbody):
-            a = b
-            while a > 0 and a != root:
-                a = robot.body_parentid[a]
-            in_tool[b] = a == root
+        in_tool = [in_subtree(robot, b, root) for b in range(robot.nbody)]
         self.tool = tool
         self.hulls_tcp: list[np.ndarray] = []
         spec = mujoco.MjSpec()
@@ -151,41 +146,54 @@ class ToolModel:
         (N,), a hit flag (N,) and surface normals (N, 3) in the base frame. Missed rays give NaN
         points, zero depth and zero normals."""
         self.set_pose(T_base_tcp)
-        n = uv.shape[0]
-        rays_cam = np.column_stack(
-            [
-                (uv[:, 0] - camera.K[0, 2]) / camera.K[0, 0],
-                (uv[:, 1] - camera.K[1, 2]) / camera.K[1, 1],
-                np.ones(n),
-            ]
-        )
-        R_bc = camera.T_base_camera[:3, :3]
-        vec = np.ascontiguousarray(rays_cam @ R_bc.T)
-        origin = np.ascontiguousarray(camera.T_base_camera[:3, 3], dtype=np.float64)
-        geomid = np.zeros(n, dtype=np.int32)
-        dist = np.zeros(n)
-        normals = np.zeros((n, 3))
-        mujoco.mj_multiRay(
-            self.model,
-            self.data,
-            origin,
-            vec.reshape(-1),
-            None,
-            True,
-            -1,
-            geomid,
-            dist,
-            normals.reshape(-1),
-            n,
-            10.0,
-        )
+        p_base, dist, _, normals = cast_rays(self.model, self.data, camera, uv)
         hit = dist > 0
-        p_base = origin + vec * dist[:, None]
         R, p = T_base_tcp[:3, :3], T_base_tcp[:3, 3]
         p_tcp = (p_base - p) @ R
         p_tcp[~hit] = np.nan
         normals[~hit] = 0.0
         return p_tcp, np.where(hit, dist, 0.0), hit, normals
+
+
+def in_subtree(model: mujoco.MjModel, body: int, root: int) -> bool:
+    """Whether `body` is `root` or one of its descendants."""
+    while body > 0 and body != root:
+        body = model.body_parentid[body]
+    return body == root
+
+
+def cast_rays(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    camera: PinholeCamera,
+    uv: np.ndarray,
+    geomgroup: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Cast the camera rays through pixels `uv` (N, 2) into the posed model (`mj_multiRay`, only
+    `geomgroup`'s groups when given): the first hit points (N, 3, base frame), distances along
+    the unit-depth rays (N,; -1 for a miss, which is the camera z-depth of a hit), geom ids (N,)
+    and surface normals (N, 3)."""
+    n = uv.shape[0]
+    vec = np.ascontiguousarray(camera.backproject(uv, np.ones(n)) @ camera.T_base_camera[:3, :3].T)
+    origin = np.ascontiguousarray(camera.T_base_camera[:3, 3], dtype=np.float64)
+    geomid = np.zeros(n, dtype=np.int32)
+    dist = np.zeros(n)
+    normals = np.zeros((n, 3))
+    mujoco.mj_multiRay(
+        model,
+        data,
+        origin,
+        vec.reshape(-1),
+        geomgroup,
+        True,
+        -1,
+        geomid,
+        dist,
+        normals.reshape(-1),
+        n,
+        10.0,
+    )
+    return origin + vec * dist[:, None], dist, geomid, normals
 
 
 def articulated_models(embodiment: Embodiment, tool: str, levels: int = 9) -> list[ToolModel]:
