@@ -8,6 +8,7 @@ vertical field of view `fovy` has fx = fy = (H / 2) / tan(fovy / 2) and principa
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import mujoco
@@ -74,6 +75,10 @@ class PinholeCamera:
 
     @property
     def T_camera_base(self) -> np.ndarray:
+        return self._T_camera_base.copy()
+
+    @functools.cached_property
+    def _T_camera_base(self) -> np.ndarray:
         T = np.eye(4)
         R = self.T_base_camera[:3, :3]
         T[:3, :3] = R.T
@@ -82,7 +87,7 @@ class PinholeCamera:
 
     def project(self, p_base: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Pixel coordinates (N, 2) and camera z-depth (N,) of base-frame points (N, 3)."""
-        T = self.T_camera_base
+        T = self._T_camera_base
         p_cam = p_base @ T[:3, :3].T + T[:3, 3]
         z = p_cam[:, 2]
         uv = (p_cam[:, :2] / np.maximum(z, 1e-9)[:, None]) * [self.K[0, 0], self.K[1, 1]]

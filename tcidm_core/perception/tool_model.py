@@ -117,6 +117,7 @@ class ToolModel:
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
         self.points_tcp = np.vstack(self.hulls_tcp)
+        self._hull_ends = np.cumsum([h.shape[0] for h in self.hulls_tcp])[:-1]
 
     def set_pose(self, T_base_tcp: np.ndarray) -> None:
         quat = np.zeros(4)
@@ -131,13 +132,14 @@ class ToolModel:
 
         mask = np.zeros((camera.height, camera.width), dtype=np.uint8)
         R, p = T_base_tcp[:3, :3], T_base_tcp[:3, 3]
-        for hull in self.hulls_tcp:
-            uv, z = camera.project(hull @ R.T + p)
-            if np.any(z <= 1e-3):
+        uv, z = camera.project(self.points_tcp @ R.T + p)
+        # Hulls behind the camera (skipped below) may project to non-finite pixels.
+        px = np.round(np.clip(np.nan_to_num(uv), -2.5e8, 2.5e8) * 4).astype(np.int32)
+        for hull_px, hull_z in zip(np.split(px, self._hull_ends), np.split(z, self._hull_ends)):
+            if np.any(hull_z <= 1e-3):
                 continue
-            pts = cv2.convexHull(np.round(uv * 4).astype(np.int32))
-            cv2.fillConvexPoly(mask, pts, 1, lineType=cv2.LINE_8, shift=2)
-        return mask.astype(bool)
+            cv2.fillConvexPoly(mask, cv2.convexHull(hull_px), 1, lineType=cv2.LINE_8, shift=2)
+        return mask.view(bool)
 
     def raycast(
         self, camera: PinholeCamera, uv: np.ndarray, T_base_tcp: np.ndarray

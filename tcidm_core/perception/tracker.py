@@ -113,7 +113,9 @@ class ToolTracker:
             & (uv[:, 1] >= 0)
             & (uv[:, 1] < self.camera.height - 1)
         )
-        uv = np.unique(np.round(uv[inside]), axis=0)
+        px = np.round(uv[inside]).astype(np.int64)
+        key = np.unique(px[:, 1] * self.camera.width + px[:, 0])
+        uv = np.column_stack([key % self.camera.width, key // self.camera.width]).astype(float)
         if uv.shape[0] < 10:
             return False
         z = sample_at(depth, uv)
@@ -402,8 +404,7 @@ class ToolTracker:
         """
         s = self.settings
         self.support = 0.0
-        mask = erode(self.model.mask(self.camera, T), s.refine_margin_px * self.scale)
-        ys, xs = np.nonzero(mask)
+        ys, xs = _eroded_pixels(self.model.mask(self.camera, T), s.refine_margin_px * self.scale)
         # Sample only pixels not plainly occluded: depth more than 2 cm in front of the model's
         # nearest point is an occluder (or invalid), and would waste the pixel budget.
         _, z_model = self.camera.project(apply(T, self.model.points_tcp))
@@ -455,6 +456,17 @@ class ToolTracker:
             if converged:
                 break
         return T, rms
+
+
+def _eroded_pixels(mask: np.ndarray, px: float) -> tuple[np.ndarray, np.ndarray]:
+    """Rows and columns of the pixels of `mask` (H, W) bool eroded by `px` (read in its box)."""
+    x, y, w, h = cv2.boundingRect(mask.view(np.uint8))
+    if w == 0:
+        return np.zeros(0, int), np.zeros(0, int)
+    pad = int(np.ceil(px)) + 1  # erosion reads outside the box: keep the zeros around it there
+    x0, y0 = max(0, x - pad), max(0, y - pad)
+    ys, xs = np.nonzero(erode(mask[y0 : y + h + pad, x0 : x + w + pad], px))
+    return ys + y0, xs + x0
 
 
 _LK_WINDOW = 21
