@@ -8,16 +8,19 @@ import dataclasses
 from pathlib import Path
 
 import cv2
+import mujoco
 import numpy as np
 import pytest
 
 from tcidm_core.bench_perception import pose_errors
+from tcidm_core.camera import PinholeCamera
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.perception.bundle import load_bundle
 from tcidm_core.perception.pipeline import PerceptionSettings, perceive
 from tcidm_core.perception.silhouette import (
     SUPERSAMPLE,
     contour_offsets,
+    draw_geoms,
     refine_silhouette,
     silhouette_mask,
 )
@@ -94,3 +97,29 @@ def test_frame0_only_pipeline_stays_within_bounds(franka: Embodiment, clip_dir: 
     assert dp.mean() < 1.3 and dp.max() < 3.5, (dp.mean(), dp.max())
     assert dr.mean() < 8.0, dr.mean()
     assert dp.mean() < 0.75 * errors["silhouette"][0].mean(), errors["silhouette"][0].mean()
+
+
+def test_a_closed_mesh_is_drawn_without_holes() -> None:
+    """Filling all of a mesh's triangles in one `cv2.fillPoly` cancels where they overlap (front
+    over back faces) and along shared edges: the Franka's links came out more hole than fill."""
+    sphere = np.array(
+        [
+            [np.cos(a) * np.cos(b), np.sin(a) * np.cos(b), np.sin(b)]
+            for b in np.linspace(-1.4, 1.4, 9)
+            for a in np.linspace(0, 2 * np.pi, 24, endpoint=False)
+        ]
+    )
+    spec = mujoco.MjSpec()
+    spec.add_mesh(name="ball", uservert=(0.1 * sphere).reshape(-1))  # MuJoCo triangulates the hull
+    spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname="ball")
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    camera = PinholeCamera.look_at(160, 120, 60.0, np.array([0.6, 0.2, 0.3]), np.zeros(3))
+    fine = draw_geoms(model, data, [0], camera, (0, 0, 160, 120), SUPERSAMPLE)
+    contours, _ = cv2.findContours(fine, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    outline = np.zeros_like(fine)
+    cv2.drawContours(outline, contours, -1, 1, -1)
+    assert len(contours) == 1
+    holes = int((outline.astype(bool) & ~fine.astype(bool)).sum())
+    assert holes < 0.002 * fine.sum(), (holes, int(fine.sum()))

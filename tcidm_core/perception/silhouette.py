@@ -96,9 +96,10 @@ def draw_geoms(
             faces = model.mesh_face[
                 model.mesh_faceadr[k] : model.mesh_faceadr[k] + model.mesh_facenum[k]
             ]
-            px = sub(verts.astype(np.float64) @ R.T + p)
+            world = verts.astype(np.float64) @ R.T + p
+            px = sub(world)
             if px is not None:
-                cv2.fillPoly(mask, list(px[faces]), 1, shift=2)
+                _fill_triangles(mask, world[faces], px[faces], camera)
             continue
         if gtype in ROUND:
             outline = _round_outline(gtype, model.geom_size[g])
@@ -110,6 +111,22 @@ def draw_geoms(
         if px is not None:
             cv2.fillConvexPoly(mask, cv2.convexHull(px), 1, shift=2)
     return mask
+
+
+def _fill_triangles(
+    mask: np.ndarray, tri_base: np.ndarray, tri_px: np.ndarray, camera: PinholeCamera
+) -> None:
+    """Fill the union of a closed mesh's triangles (M, 3, 3 base frame; M, 3, 2 fixed-point
+    pixels) into `mask`. `cv2.fillPoly` fills many polygons by crossings, so triangles that
+    overlap (a front face over a back face) or share an edge cancel there: only the triangles
+    that face the camera are drawn (a ray into a closed mesh meets one first), and their edges
+    are drawn on top to close the cracks along shared edges."""
+    normal = np.cross(tri_base[:, 1] - tri_base[:, 0], tri_base[:, 2] - tri_base[:, 0])
+    facing = np.einsum("ij,ij->i", normal, tri_base[:, 0] - camera.T_base_camera[:3, 3]) < 0
+    polys = list(tri_px[facing])
+    if polys:
+        cv2.fillPoly(mask, polys, 1, shift=2)
+        cv2.polylines(mask, polys, True, 1, 1, shift=2)
 
 
 _BOX_CORNERS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
