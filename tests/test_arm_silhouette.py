@@ -1,5 +1,6 @@
-"""Whole-arm silhouette fit in joint space (frame-0 depth only): which geometry an arm moves, its
-point Jacobians, outward contour normals, and the fit recovering a tool's range."""
+"""Whole-arm fits in joint space: which geometry an arm moves, its point Jacobians, outward
+contour normals, the silhouette fit (frame-0 depth only) recovering a tool's range, and the depth
+fit recovering a hidden tool's approach axis."""
 
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ import pytest
 from tcidm_core.bench_perception import pose_errors
 from tcidm_core.camera import PinholeCamera
 from tcidm_core.embodiment import Embodiment
+from tcidm_core.perception.arm_depth import ArmDepthFit
 from tcidm_core.perception.arm_silhouette import ArmModel, ArmSilhouetteRefiner
 from tcidm_core.perception.bundle import load_bundle
 from tcidm_core.perception.pipeline import perceive
@@ -128,3 +130,37 @@ def test_frame0_arm_fit_says_when_it_falls_back_to_the_tools_silhouette(franka: 
     assert not any("frame0_refine" in w for w in with_q0.warnings), with_q0.warnings
     without = perceive(dataclasses.replace(bundle, q0=None), franka, PerceptionSettings())
     assert any("no q0 in meta.json" in w for w in without.warnings), without.warnings
+
+
+def test_arm_depth_fit_recovers_a_hidden_tools_approach_axis(franka: Embodiment) -> None:
+    """The tool behind an occluder (its pixels 40 cm nearer) and the joints started where the TCP
+    sits 4 cm up its approach axis: the links' depth brings the TCP back within 5 mm."""
+    camera = PinholeCamera.look_at(
+        320, 240, 50.0, np.array([1.5, 0.6, 0.9]), np.array([0.45, 0.0, 0.3])
+    )
+    models = articulated_models(franka, "gripper", levels=3)
+    q_true = franka.home_q.copy()
+    arm = ArmModel(franka, "gripper", models)
+    arm.set(q_true, 2)
+    T_true = arm.T_base_tcp()
+    ys, xs = np.mgrid[0:240, 0:320]
+    uv = np.column_stack([xs.ravel(), ys.ravel()]).astype(np.float64)
+    X, body, _ = arm.raycast(camera, uv)
+    _, z = camera.project(X)
+    depth = np.where(body >= 0, z, 3.0).reshape(240, 320)
+    on_tool = (body >= 0) & arm.tool_body[np.maximum(body, 0)]
+    depth[on_tool.reshape(240, 320)] -= 0.4
+    T_up = T_true.copy()
+    T_up[:3, 3] -= 0.04 * T_true[:3, 2]
+    plan = ToolPlan(
+        fps=30.0,
+        times=np.array([0.0]),
+        tools=(ToolTrack("gripper", T_up[None], np.ones(1, bool), np.zeros(1)),),
+    )
+    fit = ArmDepthFit(franka, "gripper", models, camera, franka.solve(plan, q_true).q[0])
+    T = fit.fit(depth.astype(np.float32), 2)
+    dp0, _ = pose_errors(T_up[None], T_true[None])
+    dp, dr = pose_errors(T[None], T_true[None])
+    assert dp0[0] > 3.5
+    assert dp[0] < 0.5 and dr[0] < 1.5, (dp[0], dr[0])
+    assert fit.support > 0.8, fit.support

@@ -111,12 +111,14 @@ class ArmModel:
     ) -> np.ndarray:
         return draw_geoms(self.model, self.data, self.geoms, camera, box, supersample)
 
-    def raycast(self, camera: PinholeCamera, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Where pixel rays (N, 2) first hit the posed model: base-frame points (N, 3) and body
-        ids (N,), -1 for a miss."""
+    def raycast(
+        self, camera: PinholeCamera, uv: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Where pixel rays (N, 2) first hit the posed model: base-frame points (N, 3), body
+        ids (N,; -1 for a miss) and base-frame surface normals (N, 3)."""
         groups = np.array([g in DRAWN_GROUPS for g in range(6)], np.uint8)
-        X, dist, geomid, _ = cast_rays(self.model, self.data, camera, uv, groups)
-        return X, np.where(dist > 0, self.model.geom_bodyid[np.maximum(geomid, 0)], -1)
+        X, dist, geomid, normals = cast_rays(self.model, self.data, camera, uv, groups)
+        return X, np.where(dist > 0, self.model.geom_bodyid[np.maximum(geomid, 0)], -1), normals
 
     def point_jacobians(self, X: np.ndarray, body: np.ndarray) -> np.ndarray:
         """(N, 3, n_joints) Jacobians of base-frame points X (N, 3) fixed on bodies `body`
@@ -254,7 +256,7 @@ class ArmSilhouetteRefiner:
         # The tool's own lines fix its rotation: as many of them as of the rest of the arm.
         pick = np.linspace(0, uv.shape[0] - 1, min(4 * o.points, uv.shape[0])).astype(int)
         uv, n = uv[pick], n[pick]
-        X, body = self.arm.raycast(cam, uv - self.scale * n)
+        X, body, _ = self.arm.raycast(cam, uv - self.scale * n)
         on_tool = self.arm.tool_body[body] & (body >= 0)
         keep = np.zeros(uv.shape[0], bool)
         for part in (on_tool, ~on_tool & (body >= 0)):

@@ -24,6 +24,7 @@ from tcidm_core.effector import NoEffector
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.errors import JointMismatchError
 from tcidm_core.heads.aperture import estimate_aperture
+from tcidm_core.perception.arm_depth import ArmDepthFit
 from tcidm_core.perception.arm_silhouette import ArmSilhouetteRefiner
 from tcidm_core.perception.backends import apply_depth_backend, frame0_mask, point_tracker
 from tcidm_core.perception.bundle import PlanBundle
@@ -190,6 +191,13 @@ def perceive(
                     bundle.frames[0],
                     bundle.depth0_m,
                 )
+    arm_fits: dict[str, ArmDepthFit] = {}
+    if settings.refine and settings.arm_depth and depth_src.per_frame:
+        if bundle.q0 is not None and cameras is None:
+            for tool, tr in trackers.items():
+                arm_fits[tool] = ArmDepthFit(
+                    embodiment, tool, tr.models, camera, bundle.q0, seed=settings.seed
+                )
     start = time.perf_counter()
     for t in range(n):
         gray = to_gray(bundle.frames[t])
@@ -219,7 +227,9 @@ def perceive(
             if settings.solver == "robust":
                 T, res, n_inl, ok = tr.solve(depth)
                 if settings.refine and depth is not None:
-                    T, ok, res = refine_multistart(tr, T if ok else None, depth, settings)
+                    T, ok, res = _refine_with_depth(
+                        tr, T if ok else None, depth, settings, arm_fits.get(tool)
+                    )
                 elif settings.refine and tool in arms:
                     T = arms[tool].refine(tr, bundle.frames[t])
                     ok = arms[tool].seen  # valid: the arm's contour placed it
@@ -259,6 +269,27 @@ def perceive(
     plan = ToolPlan(fps=bundle.fps, times=bundle.times, tools=tuple(tracks))
     traces = {t: tr.trace for t, tr in trackers.items()}
     return PerceptionResult(plan, traces, ms, warnings, heads)
+
+
+def _refine_with_depth(
+    tr: ToolTracker,
+    T_tracks: np.ndarray | None,
+    depth: np.ndarray,
+    settings: PerceptionSettings,
+    arm: ArmDepthFit | None,
+) -> tuple[np.ndarray, bool, float]:
+    """This frame's pose from the depth: the tool's own refinement (`refine_multistart`), or,
+    while its tracks are gone, the arm's joint fit when the depth confirms the arm. The arm
+    follows every pose confirmed from the tracks."""
+    if arm is not None and T_tracks is None:
+        T = arm.fit(depth, tr.level)
+        if arm.support >= settings.arm_depth_support:
+            tr.choose_level(T, depth)
+            return T, True, 0.0
+    T, ok, res = refine_multistart(tr, T_tracks, depth, settings)
+    if arm is not None and ok and T_tracks is not None:
+        arm.follow(T, tr.level)
+    return T, ok, res
 
 
 def _effector(

@@ -54,6 +54,11 @@ class PerceptionSettings:
     restart_every: int = 3
     """While the tool is lost, the re-acquisition starts run on every n-th frame (they cost 12
     refinements each time)."""
+    arm_depth: bool = True
+    """With per-frame depth, `q0` and a static camera: while the tool's tracks are gone (it is
+    mostly hidden), fit the whole arm's joints to the depth and take the tool's pose from them
+    when the depth confirms the arm (`arm_depth_support`)."""
+    arm_depth_support: float = 0.7
     frame0_refine: str = "arm"
     """Model refinement without per-frame depth: arm (the silhouette of the whole arm fitted in
     joint space from `q0`; silhouette when the bundle has no `q0`), silhouette (the tool's own,
