@@ -33,6 +33,16 @@ def franka() -> Embodiment:
     return load_registry().create("franka_2f85")
 
 
+def _joints_at(franka: Embodiment, T_base_tcp: np.ndarray, q_start: np.ndarray) -> np.ndarray:
+    """The gripper arm's joints (rad) that put its TCP at `T_base_tcp` (IK from `q_start`)."""
+    plan = ToolPlan(
+        fps=30.0,
+        times=np.array([0.0]),
+        tools=(ToolTrack("gripper", T_base_tcp[None], np.ones(1, bool), np.zeros(1)),),
+    )
+    return franka.solve(plan, q_start).q[0]
+
+
 def test_contour_normals_point_outwards_on_thin_parts_cut_by_the_border() -> None:
     # Teeth 3 sub-pixels wide (a mallet shaft, a finger edge-on), cut by the top border: a probe
     # 3 sub-pixels in from one side of a tooth is already out of its other side.
@@ -104,12 +114,7 @@ def test_arm_fit_recovers_the_tool_range_that_its_own_silhouette_leaves_loose(
     los /= np.linalg.norm(los)
     T_far = T_true.copy()
     T_far[:3, 3] += 0.04 * los
-    plan = ToolPlan(
-        fps=30.0,
-        times=np.array([0.0]),
-        tools=(ToolTrack("gripper", T_far[None], np.ones(1, bool), np.zeros(1)),),
-    )
-    q_far = franka.solve(plan, q_true).q[0]
+    q_far = _joints_at(franka, T_far, q_true)
     refiner.q = refiner.q_prev = q_far
     T = refiner.refine(tracker, rgb)
     dp0, _ = pose_errors(T_far[None], T_true[None])
@@ -152,12 +157,7 @@ def test_arm_depth_fit_recovers_a_hidden_tools_approach_axis(franka: Embodiment)
     depth[on_tool.reshape(240, 320)] -= 0.4
     T_up = T_true.copy()
     T_up[:3, 3] -= 0.04 * T_true[:3, 2]
-    plan = ToolPlan(
-        fps=30.0,
-        times=np.array([0.0]),
-        tools=(ToolTrack("gripper", T_up[None], np.ones(1, bool), np.zeros(1)),),
-    )
-    fit = ArmDepthFit(franka, "gripper", models, camera, franka.solve(plan, q_true).q[0])
+    fit = ArmDepthFit(franka, "gripper", models, camera, _joints_at(franka, T_up, q_true))
     T = fit.fit(depth.astype(np.float32), 2)
     dp0, _ = pose_errors(T_up[None], T_true[None])
     dp, dr = pose_errors(T[None], T_true[None])

@@ -14,7 +14,6 @@ Frames: points in the base frame (m); the camera is OpenCV optical.
 from __future__ import annotations
 
 import cv2
-import mujoco
 import numpy as np
 
 from tcidm_core.camera import PinholeCamera
@@ -54,7 +53,6 @@ class ArmDepthFit:
         self.support = 0.0
         """Share of the arm's unoccluded sampled pixels that the depth confirmed in the last fit."""
         self.rng = np.random.default_rng(seed + 7)
-        self._tcp_body = int(self.arm.model.site_bodyid[self.arm.tcp_site])
 
     def follow(self, T_base_tcp: np.ndarray, level: int, steps: int = 3) -> None:
         """Move the joints towards a TCP pose (damped least squares from the current joints: the
@@ -68,17 +66,10 @@ class ArmDepthFit:
             err = np.concatenate([T_base_tcp[:3, 3] - T[:3, 3], rvec.ravel()])
             if np.linalg.norm(err) < 1e-5:
                 break
-            J = self._tcp_jacobian(T)
+            J = arm.tcp_jacobian()
             dq = J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(6), err)
             q = np.clip(q + dq, arm.lower, arm.upper)
         self.q = q
-
-    def _tcp_jacobian(self, T_base_tcp: np.ndarray) -> np.ndarray:
-        """(6, n_joints): TCP linear (m/rad) over angular (rad/rad) velocity, base frame."""
-        arm = self.arm
-        jp = arm.point_jacobians(T_base_tcp[:3, 3][None], np.array([self._tcp_body]))[0]
-        mujoco.mj_jacBody(arm.model, arm.data, arm._jacp, arm._jacr, self._tcp_body)
-        return np.vstack([jp, arm._jacr[:, arm.dofadr]])
 
     def fit(self, depth_m: np.ndarray, level: int) -> np.ndarray:
         """The TCP pose (4x4, base frame) of the joints fitted to this frame's depth (H, W, m)

@@ -120,6 +120,11 @@ class ArmModel:
         X, dist, geomid, normals = cast_rays(self.model, self.data, camera, uv, groups)
         return X, np.where(dist > 0, self.model.geom_bodyid[np.maximum(geomid, 0)], -1), normals
 
+    def tcp_jacobian(self) -> np.ndarray:
+        """(6, n_joints): the TCP's linear (m/rad) over angular (rad/rad) velocity, base frame."""
+        mujoco.mj_jacSite(self.model, self.data, self._jacp, self._jacr, self.tcp_site)
+        return np.vstack([self._jacp[:, self.dofadr], self._jacr[:, self.dofadr]])
+
     def point_jacobians(self, X: np.ndarray, body: np.ndarray) -> np.ndarray:
         """(N, 3, n_joints) Jacobians of base-frame points X (N, 3) fixed on bodies `body`
         (N,) with respect to the arm's joints."""
