@@ -115,7 +115,7 @@ def test_arm_fit_recovers_the_tool_range_that_its_own_silhouette_leaves_loose(
     T_far = T_true.copy()
     T_far[:3, 3] += 0.04 * los
     q_far = _joints_at(franka, T_far, q_true)
-    refiner.q = refiner.q_prev = q_far
+    refiner.filter.reset(q_far, position_rad=0.1, velocity_rad_s=0.1)  # loosely known
     T = refiner.refine(tracker, rgb)
     dp0, _ = pose_errors(T_far[None], T_true[None])
     dp, dr = pose_errors(T[None], T_true[None])

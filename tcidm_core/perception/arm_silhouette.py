@@ -27,6 +27,7 @@ from tcidm_core.camera import PinholeCamera
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.perception.colour_model import ColourModel
 from tcidm_core.perception.imaging import dilate
+from tcidm_core.perception.joint_filter import JointFilter
 from tcidm_core.perception.silhouette import (
     ContourLines,
     SilhouetteOptions,
@@ -148,18 +149,20 @@ def _path_joints(model: mujoco.MjModel, body: int) -> list[int]:
 
 @dataclass(frozen=True)
 class ArmOptions:
-    """Line schedule and weights of the arm fit (see `SilhouetteOptions`); `prior_rad`: standard
-    deviation of each joint about its constant-velocity prediction, as weighed against
-    `prior_lines` unit-weight contour lines that each move 1 px per `prior_rad`; `occluder_m`:
-    how far in front of the model the frame-0 depth must lie to cut a line; `track_weight`: the
+    """Line schedule and weights of the arm fit (see `SilhouetteOptions`); `accel_rad_s2`:
+    standard deviation of each joint's acceleration in the joint filter (`joint_filter.py`);
+    `line_info`: the share of the fit's information (the normal matrix of its contour lines and
+    tracks) that the filter takes, since neighbouring lines share their errors;
+    `velocity0_rad_s`: the joints' velocity uncertainty at frame 0; `occluder_m`: how far in front of the model the frame-0 depth must lie to cut a line; `track_weight`: the
     tool's point tracks against the contour (the tracks hold the pose from frame to frame, but
     their anchors carry the previous frame's error); `supersample`: sub-pixels per pixel of the
     drawn silhouette; `max_step_rad`: largest joint change per Gauss-Newton step."""
 
     supersample: int = 4
     lines: SilhouetteOptions = SilhouetteOptions(steps_px=(4.0, 2.0, 1.0, 1.0), points=600)
-    prior_rad: float = 0.05
-    prior_lines: float = 20.0
+    accel_rad_s2: float = 18.0
+    line_info: float = 0.1
+    velocity0_rad_s: float = 0.6
     occluder_m: float = 0.03
     max_step_rad: float = 0.05
     track_weight: float = 0.1
@@ -190,6 +193,7 @@ class ArmSilhouetteRefiner:
         options: ArmOptions | None = None,
         band_px: float = 20.0,
         rate: float = 0.1,
+        dt_s: float = 1 / 30,
     ) -> None:
         self.options = options or ArmOptions()
         self.arm = ArmModel(embodiment, tool, tool_models)
@@ -198,9 +202,10 @@ class ArmSilhouetteRefiner:
         self.band_px = band_px * self.scale
         self.rate = rate
         self.q = np.asarray(q0, float)[self.arm.joint_index].copy()
-        self.q_prev: np.ndarray | None = None
-        self.unseen = 0
-        """Frames in a row whose fit had no contour lines."""
+        o = self.options
+        self.filter = JointFilter(self.q, dt_s, o.accel_rad_s2, o.velocity0_rad_s)
+        self.info = np.zeros((self.q.size, self.q.size))
+        """The last fit's information about the joints (rad^-2), before `line_info`."""
         self.seen = False
         """Whether the last fit had contour lines."""
         self.arm.set(self.q, level)
@@ -290,14 +295,6 @@ class ArmSilhouetteRefiner:
         weight = np.clip(contrast - o.min_contrast, 0.0, None) ** 2 / np.maximum(var, min_var)
         return ArmLines(uv, n, X, mean, weight, body)
 
-    def predict(self) -> np.ndarray:
-        """Constant-velocity prediction of the joints (rad), within their limits, damped while
-        frames go without contour lines (the motion must not run away unseen)."""
-        if self.q_prev is None:
-            return self.q.copy()
-        q = self.q + 0.7**self.unseen * (self.q - self.q_prev)
-        return np.clip(q, self.arm.lower, self.arm.upper)
-
     def fit(
         self,
         q: np.ndarray,
@@ -306,12 +303,13 @@ class ArmSilhouetteRefiner:
         tracks_uv: np.ndarray,
         anchors_tcp: np.ndarray,
         q_prior: np.ndarray,
+        prior_info: np.ndarray,
     ) -> np.ndarray:
         """Gauss-Newton on the arm's joints (rad): contour lines, tool tracks (M, 2 px) on their
-        anchors (M, 3, TCP frame), and the prior about `q_prior`."""
+        anchors (M, 3, TCP frame), weighed by `line_info` against the prediction `q_prior` with
+        information `prior_info` (n, n) rad^-2. Sets `info` and `seen`."""
         o = self.options
         sig = o.lines.track_sigma_px * self.scale
-        w_prior = o.prior_lines / o.prior_rad**2
         tcp_body = int(self.arm.model.site_bodyid[self.arm.tcp_site])
         self.seen = False
         for i, step in enumerate(self._steps()):
@@ -339,9 +337,10 @@ class ArmSilhouetteRefiner:
                 wt = o.track_weight * np.repeat(hub, 2) / sig**2
                 A += (Jt * wt[:, None]).T @ Jt
                 b += (Jt * wt[:, None]).T @ e.reshape(-1)
-            A += w_prior * np.eye(q.size)
-            b += w_prior * (q_prior - q)
-            dq = np.linalg.solve(A, b)
+            self.info = A
+            dq = np.linalg.solve(
+                o.line_info * A + prior_info, o.line_info * b + prior_info @ (q_prior - q)
+            )
             dq = np.clip(dq, -o.max_step_rad, o.max_step_rad)
             q = np.clip(q + dq, self.arm.lower, self.arm.upper)
         return q
@@ -349,20 +348,29 @@ class ArmSilhouetteRefiner:
     def refine(self, tracker: ToolTracker, rgb: np.ndarray) -> np.ndarray:
         """This frame's TCP pose (4x4, base frame) from the joint fit; sets the tracker's effector
         level, and the colour model learns this frame's colours at the fitted pose."""
-        q_pred = self.predict()
+        q_pred, info_pred = self.filter.predict()
+        q_pred = np.clip(q_pred, self.arm.lower, self.arm.upper)
         self.arm.set(q_pred, tracker.level)
         colours = self.colours.with_surroundings(rgb, self._full_mask(), self.band_px)
         posterior = self._posterior(rgb, colours)
         q = q_pred
         for _ in range(2):
             q = self.fit(
-                q, tracker.level, posterior, tracker.uv.astype(np.float64), tracker.anchor, q_pred
+                q,
+                tracker.level,
+                posterior,
+                tracker.uv.astype(np.float64),
+                tracker.anchor,
+                q_pred,
+                info_pred,
             )
             self.arm.set(q, tracker.level)
             if not SilhouetteRefiner.choose_level(tracker, self.arm.T_base_tcp(), posterior):
                 break
         self.arm.set(q, tracker.level)
-        self.q_prev, self.q = self.q, q
-        self.unseen = 0 if self.seen else self.unseen + 1
+        self.filter.update(q_pred, q, self.options.line_info * self.info if self.seen else None)
+        if not self.seen:
+            self.filter.v *= 0.7  # the motion must not run away unseen
+        self.q = q
         self.colours.update(rgb, self._full_mask(), self.band_px, self.rate)
         return self.arm.T_base_tcp()

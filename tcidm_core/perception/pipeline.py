@@ -190,6 +190,7 @@ def perceive(
                     tr.level,
                     bundle.frames[0],
                     bundle.depth0_m,
+                    dt_s=1.0 / bundle.fps,
                 )
     arm_fits: dict[str, ArmDepthFit] = {}
     if settings.refine and settings.arm_depth and depth_src.per_frame:
