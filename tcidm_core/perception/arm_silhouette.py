@@ -176,9 +176,10 @@ class ArmLines(ContourLines):
 
 
 class ArmSilhouetteRefiner:
-    """Per-tool state of the joint-space silhouette fit through a video: the arm's joints, the
-    colour model of the robot against its surroundings (learnt at frame 0, blended on), the
-    contour bias at frame 0 and the static occluders' depth."""
+    """Per-tool state of the joint-space silhouette fit through a video: the joint filter (the
+    arm's joints, their velocities and covariance), the colour model of the robot against its
+    surroundings (learnt at frame 0, blended on), the contour bias at frame 0 and the static
+    occluders' depth."""
 
     def __init__(
         self,
