@@ -156,7 +156,9 @@ class ArmOptions:
     `velocity0_rad_s`: the joints' velocity uncertainty at frame 0; `occluder_m`: how far in front of the model the frame-0 depth must lie to cut a line; `track_weight`: the
     tool's point tracks against the contour (the tracks hold the pose from frame to frame, but
     their anchors carry the previous frame's error); `supersample`: sub-pixels per pixel of the
-    drawn silhouette; `max_step_rad`: largest joint change per Gauss-Newton step."""
+    drawn silhouette; `max_step_rad`: largest joint change per Gauss-Newton step;
+    `colour_bins`: colour histogram bins per RGB channel (16 merged the dark gripper with the dark
+    floor and wall)."""
 
     supersample: int = 4
     lines: SilhouetteOptions = SilhouetteOptions(steps_px=(4.0, 2.0, 1.0, 1.0), points=600)
@@ -166,6 +168,7 @@ class ArmOptions:
     occluder_m: float = 0.03
     max_step_rad: float = 0.05
     track_weight: float = 0.1
+    colour_bins: int = 32
 
 
 @dataclass
@@ -192,7 +195,7 @@ class ArmSilhouetteRefiner:
         rgb0: np.ndarray,
         depth0_m: np.ndarray,
         options: ArmOptions | None = None,
-        band_px: float = 20.0,
+        band_px: float = 10.0,
         rate: float = 0.1,
         dt_s: float = 1 / 30,
     ) -> None:
@@ -211,7 +214,7 @@ class ArmSilhouetteRefiner:
         """Whether the last fit had contour lines."""
         self.arm.set(self.q, level)
         mask0 = self._full_mask()
-        self.colours = ColourModel.from_mask(rgb0, mask0, self.band_px)
+        self.colours = ColourModel.from_mask(rgb0, mask0, self.band_px, self.options.colour_bins)
         # Static occluders: frame-0 depth, except where the robot itself was (unknown behind it).
         occ = np.where(depth0_m > 0, depth0_m, np.inf).astype(np.float32)
         occ[dilate(mask0, 4 * self.scale)] = np.inf

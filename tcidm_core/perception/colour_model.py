@@ -11,48 +11,55 @@ import numpy as np
 from tcidm_core.perception.imaging import dilate
 
 BINS = 16
-"""Histogram bins per RGB channel (16^3 colours)."""
+"""Default histogram bins per RGB channel (16^3 colours)."""
 
 
-def _colour_index(rgb: np.ndarray) -> np.ndarray:
-    """Histogram bin (H, W) int of every pixel of an RGB uint8 image."""
-    q = (rgb.astype(np.int32) * BINS) >> 8
-    return (q[..., 0] * BINS + q[..., 1]) * BINS + q[..., 2]
+def _colour_index(rgb: np.ndarray, bins: int) -> np.ndarray:
+    """Histogram bin (H, W) int of every pixel of an RGB uint8 image, `bins` per channel."""
+    q = (rgb.astype(np.int32) * bins) >> 8
+    return (q[..., 0] * bins + q[..., 1]) * bins + q[..., 2]
 
 
 @dataclass
 class ColourModel:
-    """Normalised colour histograms (BINS^3,) of the tool (`fg`) and its surroundings (`bg`)."""
+    """Normalised colour histograms (bins^3,) of the tool (`fg`) and its surroundings (`bg`)."""
 
     fg: np.ndarray
     bg: np.ndarray
 
+    @property
+    def bins(self) -> int:
+        """Histogram bins per RGB channel."""
+        return int(round(self.fg.size ** (1 / 3)))
+
     @staticmethod
     def histograms(
-        rgb: np.ndarray, mask: np.ndarray, band_px: float
+        rgb: np.ndarray, mask: np.ndarray, band_px: float, bins: int = BINS
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Normalised histograms of the pixels in `mask` (H, W) bool and of a `band_px` ring
-        around it (only the box around the mask is read)."""
+        """Normalised histograms (bins^3,) of the pixels in `mask` (H, W) bool and of a `band_px`
+        ring around it (only the box around the mask is read)."""
         r = max(1, int(round(band_px)))
         x, y, w, h = cv2.boundingRect(mask.astype(np.uint8))
         x0, y0 = max(0, x - r), max(0, y - r)
         rgb, mask = rgb[y0 : y + h + r, x0 : x + w + r], mask[y0 : y + h + r, x0 : x + w + r]
         kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
         ring = cv2.dilate(mask.astype(np.uint8), kernel).astype(bool) & ~mask
-        idx = _colour_index(rgb)
-        n = BINS**3
+        idx = _colour_index(rgb, bins)
+        n = bins**3
         fg = np.bincount(idx[mask], minlength=n).astype(np.float64)
         bg = np.bincount(idx[ring], minlength=n).astype(np.float64)
         return fg / max(1.0, fg.sum()), bg / max(1.0, bg.sum())
 
     @classmethod
-    def from_mask(cls, rgb: np.ndarray, mask: np.ndarray, band_px: float) -> ColourModel:
+    def from_mask(
+        cls, rgb: np.ndarray, mask: np.ndarray, band_px: float, bins: int = BINS
+    ) -> ColourModel:
         """Histograms of the pixels in `mask` (H, W) bool and of a `band_px` ring around it."""
-        return cls(*cls.histograms(rgb, mask, band_px))
+        return cls(*cls.histograms(rgb, mask, band_px, bins))
 
     def update(self, rgb: np.ndarray, mask: np.ndarray, band_px: float, rate: float) -> None:
         """Blend in this frame's histograms (exponential forgetting with `rate` in [0, 1])."""
-        fg, bg = self.histograms(rgb, mask, band_px)
+        fg, bg = self.histograms(rgb, mask, band_px, self.bins)
         self.fg = (1.0 - rate) * self.fg + rate * fg
         self.bg = (1.0 - rate) * self.bg + rate * bg
 
@@ -60,10 +67,10 @@ class ColourModel:
         """This model with its background histogram averaged with this frame's ring around
         `mask` (clear of it by `band_px` / 3): the background changes as the tool moves, and
         colours neither histogram knows would read as an even 0.5."""
-        _, bg_now = self.histograms(rgb, dilate(mask, band_px / 3.0), band_px)
+        _, bg_now = self.histograms(rgb, dilate(mask, band_px / 3.0), band_px, self.bins)
         return ColourModel(self.fg, 0.5 * (self.bg + bg_now))
 
     def posterior(self, rgb: np.ndarray) -> np.ndarray:
         """P(tool | colour) per pixel (H, W) float32, equal priors, clipped to [0.01, 0.99]."""
         lut = (self.fg + 1e-6) / (self.fg + self.bg + 2e-6)
-        return np.clip(lut[_colour_index(rgb)], 0.01, 0.99).astype(np.float32)
+        return np.clip(lut[_colour_index(rgb, self.bins)], 0.01, 0.99).astype(np.float32)
