@@ -92,7 +92,7 @@ def test_frame0_only_pipeline_stays_within_bounds(franka: Embodiment, clip_dir: 
         result = perceive(bundle, franka, PerceptionSettings(frame0_refine=mode))
         errors[mode] = pose_errors(result.plan.tools[0].T_base_tcp, truth.T_base_tcp)
     dp, dr = errors["arm"]  # the default
-    # Measured: the arm fit 0.59 cm mean, 1.0 max, 3.7 deg; the tool's own silhouette 1.6 cm,
+    # Measured: the arm fit 0.75 cm mean, 1.5 max, 2.7 deg; the tool's own silhouette 1.6 cm,
     # 5.3 max, 6.7 deg; the edge refinement 3.7 / 8.1 cm.
     assert dp.mean() < 1.0 and dp.max() < 2.0, (dp.mean(), dp.max())
     assert dr.mean() < 5.5, dr.mean()

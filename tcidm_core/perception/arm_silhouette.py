@@ -168,7 +168,7 @@ class ArmOptions:
     occluder_m: float = 0.03
     max_step_rad: float = 0.05
     track_weight: float = 0.1
-    colour_bins: int = 32
+    colour_bins: int = 64
 
 
 @dataclass
