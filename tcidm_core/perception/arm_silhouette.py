@@ -153,8 +153,9 @@ class ArmOptions:
     standard deviation of each joint's acceleration in the joint filter (`joint_filter.py`);
     `line_info`: the share of the fit's information (the normal matrix of its contour lines and
     tracks) that the filter takes, since neighbouring lines share their errors;
-    `velocity0_rad_s`: the joints' velocity uncertainty at frame 0; `occluder_m`: how far in front of the model the frame-0 depth must lie to cut a line; `track_weight`: the
-    tool's point tracks against the contour (the tracks hold the pose from frame to frame, but
+    `velocity0_rad_s`: the joints' velocity uncertainty at frame 0; `occluder_m`: how far in
+    front of the model the frame-0 depth must lie to cut a line; `track_weight`: the tool's point
+    tracks against the contour (the tracks hold the pose from frame to frame, but
     their anchors carry the previous frame's error); `supersample`: sub-pixels per pixel of the
     drawn silhouette; `max_step_rad`: largest joint change per Gauss-Newton step;
     `colour_bins`: colour histogram bins per RGB channel (16 merged the dark gripper with the dark

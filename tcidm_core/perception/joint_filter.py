@@ -32,6 +32,7 @@ class JointFilter:
         self.q = np.asarray(q0, float).copy()
         self.v = np.zeros(n)
         self.P = np.diag(np.r_[np.full(n, position0_rad**2), np.full(n, velocity0_rad_s**2)])
+        self.dt_s = dt_s
         self.F = np.eye(2 * n)
         self.F[:n, n:] = dt_s * np.eye(n)
         g = np.r_[np.full(n, 0.5 * dt_s**2), np.full(n, dt_s)]
@@ -49,7 +50,7 @@ class JointFilter:
         rad^-2 (the inverse of their predicted covariance)."""
         n = self.q.size
         self._P_pred = self.F @ self.P @ self.F.T + self.Q
-        q_pred = self.q + self.F[0, n] * self.v
+        q_pred = self.q + self.dt_s * self.v
         return q_pred, np.linalg.inv(self._P_pred[:n, :n])
 
     def update(self, q_pred: np.ndarray, q: np.ndarray, info_meas: np.ndarray | None) -> None:
