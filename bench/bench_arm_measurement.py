@@ -58,11 +58,10 @@ def measure(folder: Path, every: int) -> dict[str, tuple[float, float]]:
     for t in range(1, bundle.n_frames):
         q_true = truth.q[t][arm.arm.joint_index]
         arm.arm.set(q_true, tracker.level)
-        mask = arm._full_mask()
         if t % every == 0:
             T_true = arm.arm.T_base_tcp()
             rgb = bundle.frames[t]
-            posterior = arm._posterior(rgb, arm.colours.with_surroundings(rgb, mask, arm.band_px))
+            posterior = arm.posterior(rgb)
             for name, prior_rad in PRIORS_RAD.items():
                 info = arm.options.line_info * 20.0 / prior_rad**2 * np.eye(q_true.size)
                 q = q_true
@@ -72,7 +71,7 @@ def measure(folder: Path, every: int) -> dict[str, tuple[float, float]]:
                 dp, dr = pose_errors(arm.arm.T_base_tcp()[None], T_true[None])
                 errors[name].append((float(dp[0]), float(dr[0])))
             arm.arm.set(q_true, tracker.level)
-        arm.colours.update(bundle.frames[t], mask, arm.band_px, arm.rate)
+        arm.learn(bundle.frames[t])
     return {name: tuple(np.mean(e, axis=0)) for name, e in errors.items()}  # type: ignore[misc]
 
 

@@ -110,6 +110,7 @@ class ArmModel:
     def mask(
         self, camera: PinholeCamera, box: tuple[int, int, int, int], supersample: int = 1
     ) -> np.ndarray:
+        """Silhouette (uint8, 0/1) of the posed model in `box`."""
         return draw_geoms(self.model, self.data, self.geoms, camera, box, supersample)
 
     def raycast(
@@ -215,13 +216,14 @@ class ArmSilhouetteRefiner:
         """Whether the last fit had contour lines."""
         self.arm.set(self.q, level)
         mask0 = self._full_mask()
-        self.colours = ColourModel.from_mask(rgb0, mask0, self.band_px, self.options.colour_bins)
+        self.colours = ColourModel.from_mask(rgb0, mask0, self.band_px, o.colour_bins)
         # Static occluders: frame-0 depth, except where the robot itself was (unknown behind it).
         occ = np.where(depth0_m > 0, depth0_m, np.inf).astype(np.float32)
         occ[dilate(mask0, 4 * self.scale)] = np.inf
         self.occluder_depth = occ
-        posterior = self._posterior(rgb0)
-        self.bias_px = []
+        posterior = self.posterior(rgb0)
+        self.bias_px: list[float] = []
+        """Per step: the lines' mean offset (px) at frame 0, read as every later frame is."""
         for step in self._steps():
             lines = self._lines(posterior, step)
             ok = lines is not None and lines.weight.sum() > 0
@@ -236,42 +238,59 @@ class ArmSilhouetteRefiner:
         cam = self.camera
         return self.arm.mask(cam, (0, 0, cam.width, cam.height)) > 0
 
-    def _posterior(self, rgb: np.ndarray, colours: ColourModel | None = None) -> np.ndarray:
+    def posterior(self, rgb: np.ndarray) -> np.ndarray:
+        """P(robot | colour) per pixel (H, W float32; 0.5 away from the model as posed now),
+        with this frame's surroundings of the posed model blended into the background."""
+        colours = self.colours.with_surroundings(rgb, self._full_mask(), self.band_px)
         posterior = np.full(rgb.shape[:2], 0.5, np.float32)
         box = self.arm.box(self.camera, 2.0 * self.band_px)
         if box is not None:
             x0, y0, x1, y1 = box
-            posterior[y0:y1, x0:x1] = (colours or self.colours).posterior(rgb[y0:y1, x0:x1])
+            posterior[y0:y1, x0:x1] = colours.posterior(rgb[y0:y1, x0:x1])
         return posterior
 
-    def _lines(self, posterior: np.ndarray, step_px: float) -> ArmLines | None:
-        """The correspondence lines of the model as posed now, read in `posterior`."""
-        o = self.options.lines
-        cam = self.camera
-        box = self.arm.box(cam, (o.half + 2) * step_px)
-        if box is None:
-            return None
-        x0, y0, x1, y1 = box
-        sub = self.options.supersample
-        fine = self.arm.mask(cam, box, sub)
-        uv, n = contour_points(fine, (x0, y0), sub)
-        if uv.shape[0] < 20:
-            return None
-        # Lines the image border cuts carry no contour.
-        reach = o.half * step_px + 1.0
-        inside = (
+    def learn(self, rgb: np.ndarray) -> None:
+        """Blend this frame's colours, read at the model's pose, into the colour model."""
+        self.colours.update(rgb, self._full_mask(), self.band_px, self.rate)
+
+    def _border_clear(self, uv: np.ndarray, step_px: float) -> np.ndarray:
+        """Which contour points (N, 2) px have lines that the image border does not cut."""
+        reach = self.options.lines.half * step_px + 1.0
+        w, h = self.camera.width, self.camera.height
+        return (
             (uv[:, 0] > reach)
-            & (uv[:, 0] < cam.width - 1 - reach)
+            & (uv[:, 0] < w - 1 - reach)
             & (uv[:, 1] > reach)
-            & (uv[:, 1] < cam.height - 1 - reach)
+            & (uv[:, 1] < h - 1 - reach)
         )
+
+    def _occluder_clear(
+        self, uv: np.ndarray, n: np.ndarray, X: np.ndarray, step_px: float
+    ) -> np.ndarray:
+        """Which lines no static occluder crosses (the model is hidden where one does)."""
+        if uv.shape[0] == 0:
+            return np.zeros(0, bool)
+        half = self.options.lines.half
+        _, z = self.camera.project(X)
+        k = np.arange(-half, half + 1) * step_px
+        pos = (uv[:, None, :] + k[None, :, None] * n[:, None, :]).astype(np.float32)
+        occ = cv2.remap(self.occluder_depth, pos[..., 0], pos[..., 1], cv2.INTER_NEAREST)
+        return occ.min(axis=1) > z - self.options.occluder_m
+
+    def _outer(
+        self, fine: np.ndarray, box: tuple[int, int, int, int], step_px: float
+    ) -> tuple[np.ndarray, ...]:
+        """Contour points, normals, generators and bodies of the union silhouette `fine`, as many
+        on the tool as on the rest of the arm (the tool's own lines fix its rotation)."""
+        o = self.options.lines
+        uv, n = contour_points(fine, box[:2], self.options.supersample)
+        inside = self._border_clear(uv, step_px)
         uv, n = uv[inside], n[inside]
         if uv.shape[0] < 20:
-            return None
-        # The tool's own lines fix its rotation: as many of them as of the rest of the arm.
+            return uv[:0], n[:0], np.zeros((0, 3)), np.zeros(0, int)
         pick = np.linspace(0, uv.shape[0] - 1, min(4 * o.points, uv.shape[0])).astype(int)
         uv, n = uv[pick], n[pick]
-        X, body, _ = self.arm.raycast(cam, uv - self.scale * n)
+        X, body, _ = self.arm.raycast(self.camera, uv - self.scale * n)
         on_tool = self.arm.tool_body[body] & (body >= 0)
         keep = np.zeros(uv.shape[0], bool)
         for part in (on_tool, ~on_tool & (body >= 0)):
@@ -279,18 +298,21 @@ class ArmSilhouetteRefiner:
             keep[idx[np.linspace(0, idx.size - 1, min(o.points // 2, idx.size)).astype(int)]] = (
                 idx.size > 0
             )
-        uv, n, X, body = uv[keep], n[keep], X[keep], body[keep]
-        if uv.shape[0] < 20:
-            return None
-        # Lines that a static occluder crosses: the model is hidden there.
-        _, z = cam.project(X)
-        k = np.arange(-o.half, o.half + 1) * step_px
-        pos = (uv[:, None, :] + k[None, :, None] * n[:, None, :]).astype(np.float32)
-        occ = cv2.remap(self.occluder_depth, pos[..., 0], pos[..., 1], cv2.INTER_NEAREST)
-        clear = occ.min(axis=1) > z - self.options.occluder_m
-        uv, n, X, body = uv[clear], n[clear], X[clear], body[clear]
-        if uv.shape[0] < 20:
-            return None
+        return uv[keep], n[keep], X[keep], body[keep]
+
+    def _read(
+        self,
+        posterior: np.ndarray,
+        fine: np.ndarray,
+        box: tuple[int, int, int, int],
+        uv: np.ndarray,
+        n: np.ndarray,
+        step_px: float,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Offsets (N,) px and weights (N,) px^-2 of lines read in `posterior`, cut where they
+        cross the model's own silhouette `fine` (drawn in `box`) again."""
+        o = self.options.lines
+        x0, y0, x1, y1 = box
         own = np.zeros(posterior.shape, np.float32)
         own[y0:y1, x0:x1] = cv2.resize(
             fine.astype(np.float32), (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA
@@ -298,7 +320,23 @@ class ArmSilhouetteRefiner:
         mean, var, contrast = contour_offsets(posterior, own, uv, n, step_px, o.half)
         min_var = o.min_var_px2 * self.scale**2
         weight = np.clip(contrast - o.min_contrast, 0.0, None) ** 2 / np.maximum(var, min_var)
-        return ArmLines(uv, n, X, mean, weight, body)
+        return mean, weight
+
+    def _lines(self, posterior: np.ndarray, step_px: float) -> ArmLines | None:
+        """The correspondence lines of the model as posed now, read in `posterior`; None when
+        fewer than 20 are left."""
+        o = self.options
+        box = self.arm.box(self.camera, (o.lines.half + 2) * step_px)
+        if box is None:
+            return None
+        fine = self.arm.mask(self.camera, box, o.supersample)
+        uv, n, X, body = self._outer(fine, box, step_px)
+        clear = self._occluder_clear(uv, n, X, step_px)
+        if clear.sum() < 20:
+            return None
+        uv, n, X, body = uv[clear], n[clear], X[clear], body[clear]
+        offset, weight = self._read(posterior, fine, box, uv, n, step_px)
+        return ArmLines(uv, n, X, offset, weight, body)
 
     def fit(
         self,
@@ -310,9 +348,9 @@ class ArmSilhouetteRefiner:
         q_prior: np.ndarray,
         prior_info: np.ndarray,
     ) -> np.ndarray:
-        """Gauss-Newton on the arm's joints (rad): contour lines, tool tracks (M, 2 px) on their
-        anchors (M, 3, TCP frame), weighed by `line_info` against the prediction `q_prior` with
-        information `prior_info` (n, n) rad^-2. Sets `info` and `seen`."""
+        """Gauss-Newton on the arm's joints (rad): contour lines read in `posterior`, tool tracks
+        (M, 2 px) on their anchors (M, 3, TCP frame), weighed by `line_info` against the
+        prediction `q_prior` with information `prior_info` (n, n) rad^-2. Sets `info`, `seen`."""
         o = self.options
         sig = o.lines.track_sigma_px * self.scale
         tcp_body = int(self.arm.model.site_bodyid[self.arm.tcp_site])
@@ -356,8 +394,7 @@ class ArmSilhouetteRefiner:
         q_pred, info_pred = self.filter.predict()
         q_pred = np.clip(q_pred, self.arm.lower, self.arm.upper)
         self.arm.set(q_pred, tracker.level)
-        colours = self.colours.with_surroundings(rgb, self._full_mask(), self.band_px)
-        posterior = self._posterior(rgb, colours)
+        posterior = self.posterior(rgb)
         q = q_pred
         for _ in range(2):
             q = self.fit(
@@ -377,5 +414,5 @@ class ArmSilhouetteRefiner:
         if not self.seen:
             self.filter.v *= 0.7  # the motion must not run away unseen
         self.q = q
-        self.colours.update(rgb, self._full_mask(), self.band_px, self.rate)
+        self.learn(rgb)
         return self.arm.T_base_tcp()

@@ -33,8 +33,14 @@ class ColourModel:
         return int(round(self.fg.size ** (1 / 3)))
 
     @staticmethod
+    def histogram(rgb: np.ndarray, mask: np.ndarray, bins: int = BINS) -> np.ndarray:
+        """Normalised histogram (bins^3,) of the pixels of `rgb` (H, W, 3) in `mask` (H, W)."""
+        h = np.bincount(_colour_index(rgb, bins)[mask], minlength=bins**3).astype(np.float64)
+        return h / max(1.0, h.sum())
+
+    @classmethod
     def histograms(
-        rgb: np.ndarray, mask: np.ndarray, band_px: float, bins: int = BINS
+        cls, rgb: np.ndarray, mask: np.ndarray, band_px: float, bins: int = BINS
     ) -> tuple[np.ndarray, np.ndarray]:
         """Normalised histograms (bins^3,) of the pixels in `mask` (H, W) bool and of a `band_px`
         ring around it (only the box around the mask is read)."""
@@ -44,11 +50,7 @@ class ColourModel:
         rgb, mask = rgb[y0 : y + h + r, x0 : x + w + r], mask[y0 : y + h + r, x0 : x + w + r]
         kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
         ring = cv2.dilate(mask.astype(np.uint8), kernel).astype(bool) & ~mask
-        idx = _colour_index(rgb, bins)
-        n = bins**3
-        fg = np.bincount(idx[mask], minlength=n).astype(np.float64)
-        bg = np.bincount(idx[ring], minlength=n).astype(np.float64)
-        return fg / max(1.0, fg.sum()), bg / max(1.0, bg.sum())
+        return cls.histogram(rgb, mask, bins), cls.histogram(rgb, ring, bins)
 
     @classmethod
     def from_mask(
@@ -57,11 +59,14 @@ class ColourModel:
         """Histograms of the pixels in `mask` (H, W) bool and of a `band_px` ring around it."""
         return cls(*cls.histograms(rgb, mask, band_px, bins))
 
+    def blend(self, other: ColourModel, rate: float) -> None:
+        """Blend in `other`'s histograms (exponential forgetting with `rate` in [0, 1])."""
+        self.fg = (1.0 - rate) * self.fg + rate * other.fg
+        self.bg = (1.0 - rate) * self.bg + rate * other.bg
+
     def update(self, rgb: np.ndarray, mask: np.ndarray, band_px: float, rate: float) -> None:
-        """Blend in this frame's histograms (exponential forgetting with `rate` in [0, 1])."""
-        fg, bg = self.histograms(rgb, mask, band_px, self.bins)
-        self.fg = (1.0 - rate) * self.fg + rate * fg
-        self.bg = (1.0 - rate) * self.bg + rate * bg
+        """Blend in this frame's histograms of `mask` and its `band_px` ring."""
+        self.blend(ColourModel.from_mask(rgb, mask, band_px, self.bins), rate)
 
     def with_surroundings(self, rgb: np.ndarray, mask: np.ndarray, band_px: float) -> ColourModel:
         """This model with its background histogram averaged with this frame's ring around
