@@ -61,12 +61,12 @@ def measure(folder: Path, every: int) -> dict[str, tuple[float, float]]:
         if t % every == 0:
             T_true = arm.arm.T_base_tcp()
             rgb = bundle.frames[t]
-            posterior = arm.posterior(rgb)
+            frame = arm.frame(rgb)
             for name, prior_rad in PRIORS_RAD.items():
                 info = arm.options.line_info * 20.0 / prior_rad**2 * np.eye(q_true.size)
                 q = q_true
                 for _ in range(2):
-                    q = arm.fit(q, tracker.level, posterior, *no_tracks, q_true, info)
+                    q = arm.fit(q, tracker.level, frame, *no_tracks, q_true, info)
                 arm.arm.set(q, tracker.level)
                 dp, dr = pose_errors(arm.arm.T_base_tcp()[None], T_true[None])
                 errors[name].append((float(dp[0]), float(dr[0])))

@@ -28,14 +28,16 @@ from tcidm_core.embodiment import Embodiment
 from tcidm_core.perception.colour_model import ColourModel
 from tcidm_core.perception.imaging import dilate
 from tcidm_core.perception.joint_filter import JointFilter
+from tcidm_core.perception.local_colours import LocalColours
 from tcidm_core.perception.silhouette import (
     ContourLines,
     SilhouetteOptions,
     SilhouetteRefiner,
-    contour_offsets,
     contour_points,
     draw_geoms,
+    line_positions,
     pixel_jacobian,
+    sample_offsets,
 )
 from tcidm_core.perception.tool_model import DRAWN_GROUPS, ToolModel, cast_rays, in_subtree
 from tcidm_core.perception.tracker import ToolTracker
@@ -160,7 +162,9 @@ class ArmOptions:
     their anchors carry the previous frame's error); `supersample`: sub-pixels per pixel of the
     drawn silhouette; `max_step_rad`: largest joint change per Gauss-Newton step;
     `colour_bins`: colour histogram bins per RGB channel (16 merged the dark gripper with the dark
-    floor and wall)."""
+    floor and wall); `local_global_weight`: the global colour model's weight against each body's
+    local one (`local_colours.py`; None: the global model alone); `local_reach_px`: how far from
+    the contour the local histograms learn."""
 
     supersample: int = 4
     lines: SilhouetteOptions = SilhouetteOptions(steps_px=(4.0, 2.0, 1.0, 1.0), points=600)
@@ -171,6 +175,19 @@ class ArmOptions:
     max_step_rad: float = 0.05
     track_weight: float = 0.1
     colour_bins: int = 64
+    local_global_weight: float | None = 1.0
+    local_reach_px: float = 6.0
+
+
+@dataclass
+class ArmFrame:
+    """One video frame as the fit reads it: its colour bins (H, W, `ColourModel.bin_image`), the
+    colour model with this frame's surroundings blended in, and that model's P(robot | colour)
+    (H, W float32; 0.5 away from the model)."""
+
+    bins: np.ndarray
+    colours: ColourModel
+    posterior: np.ndarray
 
 
 @dataclass
@@ -217,15 +234,21 @@ class ArmSilhouetteRefiner:
         self.arm.set(self.q, level)
         mask0 = self._full_mask()
         self.colours = ColourModel.from_mask(rgb0, mask0, self.band_px, o.colour_bins)
+        bodies = np.unique(self.arm.model.geom_bodyid[self.arm.geoms])
+        self.local = LocalColours(
+            bodies, self.arm.model.nbody, o.colour_bins, o.local_reach_px * self.scale
+        )
         # Static occluders: frame-0 depth, except where the robot itself was (unknown behind it).
         occ = np.where(depth0_m > 0, depth0_m, np.inf).astype(np.float32)
         occ[dilate(mask0, 4 * self.scale)] = np.inf
         self.occluder_depth = occ
-        posterior = self.posterior(rgb0)
+        for step in self._steps()[1:]:
+            self._learn_local(rgb0, step, 1.0)
+        frame = self.frame(rgb0)
         self.bias_px: list[float] = []
         """Per step: the lines' mean offset (px) at frame 0, read as every later frame is."""
         for step in self._steps():
-            lines = self._lines(posterior, step)
+            lines = self._lines(frame, step)
             ok = lines is not None and lines.weight.sum() > 0
             self.bias_px.append(
                 float(np.sum(lines.weight * lines.offset) / lines.weight.sum()) if ok else 0.0  # type: ignore[union-attr]
@@ -238,20 +261,41 @@ class ArmSilhouetteRefiner:
         cam = self.camera
         return self.arm.mask(cam, (0, 0, cam.width, cam.height)) > 0
 
-    def posterior(self, rgb: np.ndarray) -> np.ndarray:
-        """P(robot | colour) per pixel (H, W float32; 0.5 away from the model as posed now),
-        with this frame's surroundings of the posed model blended into the background."""
+    def frame(self, rgb: np.ndarray) -> ArmFrame:
+        """This frame's colours read about the model as posed now (its surroundings are blended
+        into the background)."""
         colours = self.colours.with_surroundings(rgb, self._full_mask(), self.band_px)
         posterior = np.full(rgb.shape[:2], 0.5, np.float32)
         box = self.arm.box(self.camera, 2.0 * self.band_px)
         if box is not None:
             x0, y0, x1, y1 = box
             posterior[y0:y1, x0:x1] = colours.posterior(rgb[y0:y1, x0:x1])
-        return posterior
+        return ArmFrame(colours.bin_image(rgb), colours, posterior)
 
     def learn(self, rgb: np.ndarray) -> None:
-        """Blend this frame's colours, read at the model's pose, into the colour model."""
+        """Blend this frame's colours, read at the model's pose, into the colour models."""
         self.colours.update(rgb, self._full_mask(), self.band_px, self.rate)
+        self._learn_local(rgb, self._steps()[-1], self.rate)
+
+    def _learn_local(self, rgb: np.ndarray, step_px: float, rate: float) -> None:
+        """Blend the colours along the lines (`step_px` apart samples) of the model as posed now
+        into the bodies' local histograms."""
+        o = self.options
+        if o.local_global_weight is None:
+            return
+        box = self.arm.box(self.camera, (o.lines.half + 2) * step_px)
+        if box is None:
+            return
+        fine = self.arm.mask(self.camera, box, o.supersample)
+        uv, n, X, body = self._outer(fine, box, step_px)
+        clear = self._occluder_clear(uv, n, X, step_px)
+        if not clear.any():
+            return
+        uv, n, body = uv[clear], n[clear], body[clear]
+        pos = line_positions(uv, n, step_px, o.lines.half)
+        model = self._own_samples(fine, box, pos)
+        k_px = np.arange(-o.lines.half, o.lines.half + 1) * step_px
+        self.local.learn(self.colours.bin_image(rgb), pos, model, body, k_px, rate)
 
     def _border_clear(self, uv: np.ndarray, step_px: float) -> np.ndarray:
         """Which contour points (N, 2) px have lines that the image border does not cut."""
@@ -300,31 +344,47 @@ class ArmSilhouetteRefiner:
             )
         return uv[keep], n[keep], X[keep], body[keep]
 
+    def _own_samples(
+        self, fine: np.ndarray, box: tuple[int, int, int, int], pos: np.ndarray
+    ) -> np.ndarray:
+        """The model's own silhouette `fine` (drawn in `box`) read at line samples `pos`."""
+        x0, y0, x1, y1 = box
+        own = np.zeros((self.camera.height, self.camera.width), np.float32)
+        own[y0:y1, x0:x1] = cv2.resize(
+            fine.astype(np.float32), (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA
+        )
+        p = pos.astype(np.float32)
+        return cv2.remap(own, p[..., 0], p[..., 1], cv2.INTER_LINEAR)
+
     def _read(
         self,
-        posterior: np.ndarray,
+        frame: ArmFrame,
         fine: np.ndarray,
         box: tuple[int, int, int, int],
         uv: np.ndarray,
         n: np.ndarray,
+        body: np.ndarray,
         step_px: float,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Offsets (N,) px and weights (N,) px^-2 of lines read in `posterior`, cut where they
-        cross the model's own silhouette `fine` (drawn in `box`) again."""
-        o = self.options.lines
-        x0, y0, x1, y1 = box
-        own = np.zeros(posterior.shape, np.float32)
-        own[y0:y1, x0:x1] = cv2.resize(
-            fine.astype(np.float32), (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA
+        """Offsets (N,) px and weights (N,) px^-2 of lines read in `frame`, cut where they cross
+        the model's own silhouette `fine` (drawn in `box`) again."""
+        o = self.options
+        pos = line_positions(uv, n, step_px, o.lines.half)
+        if o.local_global_weight is None:
+            p = pos.astype(np.float32)
+            P = cv2.remap(frame.posterior, p[..., 0], p[..., 1], cv2.INTER_LINEAR)
+        else:
+            P = self.local.posterior(frame.bins, pos, body, frame.colours, o.local_global_weight)
+        mean, var, contrast = sample_offsets(
+            P.astype(np.float64), self._own_samples(fine, box, pos), step_px, o.lines.half
         )
-        mean, var, contrast = contour_offsets(posterior, own, uv, n, step_px, o.half)
-        min_var = o.min_var_px2 * self.scale**2
-        weight = np.clip(contrast - o.min_contrast, 0.0, None) ** 2 / np.maximum(var, min_var)
+        min_var = o.lines.min_var_px2 * self.scale**2
+        weight = np.clip(contrast - o.lines.min_contrast, 0.0, None) ** 2 / np.maximum(var, min_var)
         return mean, weight
 
-    def _lines(self, posterior: np.ndarray, step_px: float) -> ArmLines | None:
-        """The correspondence lines of the model as posed now, read in `posterior`; None when
-        fewer than 20 are left."""
+    def _lines(self, frame: ArmFrame, step_px: float) -> ArmLines | None:
+        """The correspondence lines of the model as posed now, read in `frame`; None when fewer
+        than 20 are left."""
         o = self.options
         box = self.arm.box(self.camera, (o.lines.half + 2) * step_px)
         if box is None:
@@ -335,20 +395,20 @@ class ArmSilhouetteRefiner:
         if clear.sum() < 20:
             return None
         uv, n, X, body = uv[clear], n[clear], X[clear], body[clear]
-        offset, weight = self._read(posterior, fine, box, uv, n, step_px)
+        offset, weight = self._read(frame, fine, box, uv, n, body, step_px)
         return ArmLines(uv, n, X, offset, weight, body)
 
     def fit(
         self,
         q: np.ndarray,
         level: int,
-        posterior: np.ndarray,
+        frame: ArmFrame,
         tracks_uv: np.ndarray,
         anchors_tcp: np.ndarray,
         q_prior: np.ndarray,
         prior_info: np.ndarray,
     ) -> np.ndarray:
-        """Gauss-Newton on the arm's joints (rad): contour lines read in `posterior`, tool tracks
+        """Gauss-Newton on the arm's joints (rad): contour lines read in `frame`, tool tracks
         (M, 2 px) on their anchors (M, 3, TCP frame), weighed by `line_info` against the
         prediction `q_prior` with information `prior_info` (n, n) rad^-2. Sets `info`, `seen`."""
         o = self.options
@@ -357,7 +417,7 @@ class ArmSilhouetteRefiner:
         self.seen = False
         for i, step in enumerate(self._steps()):
             self.arm.set(q, level)
-            lines = self._lines(posterior, step)
+            lines = self._lines(frame, step)
             if lines is None:
                 break
             self.seen = True
@@ -394,20 +454,20 @@ class ArmSilhouetteRefiner:
         q_pred, info_pred = self.filter.predict()
         q_pred = np.clip(q_pred, self.arm.lower, self.arm.upper)
         self.arm.set(q_pred, tracker.level)
-        posterior = self.posterior(rgb)
+        frame = self.frame(rgb)
         q = q_pred
         for _ in range(2):
             q = self.fit(
                 q,
                 tracker.level,
-                posterior,
+                frame,
                 tracker.uv.astype(np.float64),
                 tracker.anchor,
                 q_pred,
                 info_pred,
             )
             self.arm.set(q, tracker.level)
-            if not SilhouetteRefiner.choose_level(tracker, self.arm.T_base_tcp(), posterior):
+            if not SilhouetteRefiner.choose_level(tracker, self.arm.T_base_tcp(), frame.posterior):
                 break
         self.arm.set(q, tracker.level)
         self.filter.update(q_pred, q, self.options.line_info * self.info if self.seen else None)

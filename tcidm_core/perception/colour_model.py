@@ -75,6 +75,10 @@ class ColourModel:
         _, bg_now = self.histograms(rgb, dilate(mask, band_px / 3.0), band_px, self.bins)
         return ColourModel(self.fg, 0.5 * (self.bg + bg_now))
 
+    def bin_image(self, rgb: np.ndarray) -> np.ndarray:
+        """The histogram bin (H, W) int of every pixel of an RGB uint8 image."""
+        return _colour_index(rgb, self.bins)
+
     def posterior(self, rgb: np.ndarray) -> np.ndarray:
         """P(tool | colour) per pixel (H, W) float32, equal priors, clipped to [0.01, 0.99]."""
         lut = (self.fg + 1e-6) / (self.fg + self.bg + 2e-6)

@@ -199,6 +199,12 @@ def projection_jacobian(
     return uv, J @ twist_jacobian(X_base - centre)
 
 
+def line_positions(uv: np.ndarray, normals: np.ndarray, step_px: float, half: int) -> np.ndarray:
+    """Sample positions (N, 2 half + 1, 2) px along each correspondence line: uv + k step n."""
+    k = np.arange(-half, half + 1) * step_px
+    return uv[:, None, :] + k[None, :, None] * normals[:, None, :]
+
+
 def contour_offsets(
     posterior: np.ndarray,
     model_mask: np.ndarray,
@@ -211,18 +217,27 @@ def contour_offsets(
     outward normal, its variance (N,) px^2, and the line's contrast (N,): mean posterior inside
     minus outside that contour (near 0 where tool and background colours look alike).
 
-    Line samples at offsets s_k = k step (|k| <= half) read the foreground posterior P(s_k). Each
-    line is cut where it would cross the model's own silhouette (`model_mask`, H x W float, 1
-    inside) a second time, so that thin parts and gaps are not read twice. A contour at offset d
-    predicts foreground where s < d, softened by a logistic of half a step; the log-likelihood of
-    d sums log(P h + (1 - P)(1 - h)) over the kept samples.
-    """
-    k = np.arange(-half, half + 1) * step_px
-    pos = uv[:, None, :] + k[None, :, None] * normals[:, None, :]
-    mx, my = pos[..., 0].astype(np.float32), pos[..., 1].astype(np.float32)
+    Line samples at offsets s_k = k step (|k| <= half) read the foreground posterior P(s_k)
+    (bilinear in `posterior`, H x W) and the model's own silhouette (`model_mask`, H x W float, 1
+    inside); see `sample_offsets`."""
+    pos = line_positions(uv, normals, step_px, half).astype(np.float32)
+    mx, my = pos[..., 0], pos[..., 1]
     P = cv2.remap(posterior, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     M = cv2.remap(model_mask, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
-    P = P.astype(np.float64)
+    return sample_offsets(P.astype(np.float64), M, step_px, half)
+
+
+def sample_offsets(
+    P: np.ndarray, M: np.ndarray, step_px: float, half: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`contour_offsets` from the foreground posterior P (N, 2 half + 1) and the model's own mask
+    M (same shape) read at the line samples.
+
+    Each line is cut where it would cross the model's own silhouette a second time, so that thin
+    parts and gaps are not read twice. A contour at offset d predicts foreground where s < d,
+    softened by a logistic of half a step; the log-likelihood of d sums
+    log(P h + (1 - P)(1 - h)) over the kept samples."""
+    k = np.arange(-half, half + 1) * step_px
     expect = k <= 0
     # Within 1.5 px of the contour the model's own (anti-aliased) mask is not trusted to cut.
     agree = ((M > 0.5) == expect[None, :]) | (np.abs(k) <= 1.5)[None, :]

@@ -1,0 +1,97 @@
+"""Local colour histograms: per body of a model, the colours just inside its contour against the
+colours just outside it (temporally consistent local histograms, as in RBOT, Tjaden et al. 2018).
+
+One global pair of histograms mixes the white arm with the dark gripper: the gripper's dark shades
+are a small share of all the robot's colours and lose against a dark floor elsewhere in the
+image. A body's own pair, learnt along that body's correspondence lines at the fitted pose,
+weighs the gripper's shades against the floor next to the gripper only. Each body's pair is read
+blended with the global one (`global_weight`), so that a body seen little falls back on it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tcidm_core.perception.colour_model import ColourModel
+
+
+def bilinear_corners(pos: np.ndarray, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """The 4 pixels (..., 4, 2: x, y int, clipped to the image) around sub-pixel positions
+    (..., 2) px and their bilinear weights (..., 4)."""
+    h, w = shape
+    p = np.clip(pos, 0.0, [w - 1.0, h - 1.0])
+    base = np.minimum(np.floor(p), [w - 2.0, h - 2.0]).astype(np.int64)
+    f = p - base
+    corners = base[..., None, :] + np.array([[0, 0], [1, 0], [0, 1], [1, 1]])
+    fx, fy = f[..., 0:1], f[..., 1:2]
+    weights = np.concatenate([(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy], axis=-1)
+    return corners, weights
+
+
+class LocalColours:
+    """Normalised colour histograms (bins^3 each) inside (`fg`) and outside (`bg`) the contour of
+    each of `bodies` (model body ids; `nbody` bodies in all), learnt from line samples up to
+    `reach_px` from the contour."""
+
+    def __init__(self, bodies: np.ndarray, nbody: int, bins: int, reach_px: float) -> None:
+        self.slot = np.full(nbody, -1)
+        self.slot[bodies] = np.arange(len(bodies))
+        self.bins = bins
+        self.reach_px = reach_px
+        self.fg = np.zeros((len(bodies), bins**3), np.float32)
+        self.bg = np.zeros((len(bodies), bins**3), np.float32)
+        self.known = np.zeros((len(bodies), 2), bool)
+        """Per body: whether its inside / outside histogram has been learnt."""
+
+    def learn(
+        self,
+        bin_image: np.ndarray,
+        pos: np.ndarray,
+        model: np.ndarray,
+        body: np.ndarray,
+        k_px: np.ndarray,
+        rate: float,
+    ) -> None:
+        """Blend in the colours (bin image H x W, `ColourModel.bin_image`) at line samples `pos`
+        (N, K, 2) px, at offsets `k_px` (K,) along the outward normal from the contour of bodies
+        `body` (N,): inside where the model's own mask reads `model` (N, K) > 0.5, outside where
+        it reads < 0.5, both beyond 1 px and within `reach_px`. A first view is taken whole."""
+        px = np.rint(np.clip(pos, 0, [bin_image.shape[1] - 1, bin_image.shape[0] - 1]))
+        idx = bin_image[px[..., 1].astype(np.int64), px[..., 0].astype(np.int64)]
+        near = (np.abs(k_px) > 1.0) & (np.abs(k_px) <= self.reach_px)
+        sides = ((model > 0.5) & (k_px < 0) & near, (model < 0.5) & (k_px > 0) & near)
+        slots = self.slot[body]
+        for side, (hist, take) in enumerate(zip((self.fg, self.bg), sides)):
+            for s in np.unique(slots[slots >= 0]):
+                values = idx[(slots == s)[:, None] & take]
+                if values.size < 10:
+                    continue
+                new = np.bincount(values, minlength=self.bins**3).astype(np.float32)
+                new /= new.sum()
+                r = rate if self.known[s, side] else 1.0
+                hist[s] = (1.0 - r) * hist[s] + r * new
+                self.known[s, side] = True
+
+    def posterior(
+        self,
+        bin_image: np.ndarray,
+        pos: np.ndarray,
+        body: np.ndarray,
+        colours: ColourModel,
+        global_weight: float,
+    ) -> np.ndarray:
+        """P(body | colour) (N, K) at line samples `pos` (N, K, 2) px of bodies `body` (N,),
+        bilinear between pixels: each body's histograms blended with the global `colours`
+        (weight `global_weight`), clipped to [0.01, 0.99]."""
+        corners, weights = bilinear_corners(pos, bin_image.shape)
+        idx = bin_image[corners[..., 1], corners[..., 0]]  # (N, K, 4)
+        slots = self.slot[body]
+        s = np.maximum(slots, 0)[:, None, None]
+        ok = (slots >= 0)[:, None, None]
+        fg = np.where(ok & self.known[s, 0], self.fg[s, idx], colours.fg[idx])
+        bg = np.where(ok & self.known[s, 1], self.bg[s, idx], colours.bg[idx])
+        w = global_weight
+        P = (fg + w * colours.fg[idx] + 1e-6) / (
+            fg + bg + w * (colours.fg[idx] + colours.bg[idx]) + 2e-6
+        )
+        return np.clip((P * weights).sum(-1), 0.01, 0.99)
