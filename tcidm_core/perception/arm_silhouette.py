@@ -71,6 +71,8 @@ class ArmModel:
             for g in range(robot.ngeom)
             if include[robot.geom_bodyid[g]] and robot.geom_group[g] in DRAWN_GROUPS
         ]
+        self.tool_geoms = [g for g in self.geoms if self.tool_body[robot.geom_bodyid[g]]]
+        self.link_geoms = [g for g in self.geoms if not self.tool_body[robot.geom_bodyid[g]]]
         hidden = np.ones(robot.ngeom, bool)
         hidden[self.geoms] = False
         robot.geom_group[hidden] = HIDDEN_GROUP
@@ -110,10 +112,15 @@ class ArmModel:
         return int(x0), int(y0), x1, y1
 
     def mask(
-        self, camera: PinholeCamera, box: tuple[int, int, int, int], supersample: int = 1
+        self,
+        camera: PinholeCamera,
+        box: tuple[int, int, int, int],
+        supersample: int = 1,
+        geoms: list[int] | None = None,
     ) -> np.ndarray:
-        """Silhouette (uint8, 0/1) of the posed model in `box`."""
-        return draw_geoms(self.model, self.data, self.geoms, camera, box, supersample)
+        """Silhouette (uint8, 0/1) of the posed model's `geoms` (all by default) in `box`."""
+        geoms = self.geoms if geoms is None else geoms
+        return draw_geoms(self.model, self.data, geoms, camera, box, supersample)
 
     def raycast(
         self, camera: PinholeCamera, uv: np.ndarray
@@ -164,7 +171,9 @@ class ArmOptions:
     `colour_bins`: colour histogram bins per RGB channel (16 merged the dark gripper with the dark
     floor and wall); `local_global_weight`: the global colour model's weight against each body's
     local one (`local_colours.py`; None: the global model alone); `local_reach_px`: how far from
-    the contour the local histograms learn."""
+    the contour the local histograms learn; `inner_points`: most lines on the contours inside
+    the silhouette, where the tool passes in front of the arm's links or behind them (read in
+    local histograms only; 0: none)."""
 
     supersample: int = 4
     lines: SilhouetteOptions = SilhouetteOptions(steps_px=(4.0, 2.0, 1.0, 1.0), points=600)
@@ -177,6 +186,7 @@ class ArmOptions:
     colour_bins: int = 64
     local_global_weight: float | None = 1.0
     local_reach_px: float = 6.0
+    inner_points: int = 150
 
 
 @dataclass
@@ -188,6 +198,20 @@ class ArmFrame:
     bins: np.ndarray
     colours: ColourModel
     posterior: np.ndarray
+
+
+@dataclass
+class _LineGroup:
+    """Lines of one kind: contour points (N, 2) px, outward normals (N, 2), generators (N, 3,
+    base frame), bodies (N,), local-histogram slots (N,) and the silhouette they belong to
+    (supersampled, in the lines' box)."""
+
+    uv: np.ndarray
+    n: np.ndarray
+    X: np.ndarray
+    body: np.ndarray
+    slot: np.ndarray
+    fine: np.ndarray
 
 
 @dataclass
@@ -234,16 +258,13 @@ class ArmSilhouetteRefiner:
         self.arm.set(self.q, level)
         mask0 = self._full_mask()
         self.colours = ColourModel.from_mask(rgb0, mask0, self.band_px, o.colour_bins)
-        bodies = np.unique(self.arm.model.geom_bodyid[self.arm.geoms])
-        self.local = LocalColours(
-            bodies, self.arm.model.nbody, o.colour_bins, o.local_reach_px * self.scale
-        )
+        self.local = LocalColours(o.colour_bins, o.local_reach_px * self.scale)
         # Static occluders: frame-0 depth, except where the robot itself was (unknown behind it).
         occ = np.where(depth0_m > 0, depth0_m, np.inf).astype(np.float32)
         occ[dilate(mask0, 4 * self.scale)] = np.inf
         self.occluder_depth = occ
         for step in self._steps()[1:]:
-            self._learn_local(rgb0, step, 1.0)
+            self._learn_local(rgb0, step, 0.5)
         frame = self.frame(rgb0)
         self.bias_px: list[float] = []
         """Per step: the lines' mean offset (px) at frame 0, read as every later frame is."""
@@ -279,23 +300,18 @@ class ArmSilhouetteRefiner:
 
     def _learn_local(self, rgb: np.ndarray, step_px: float, rate: float) -> None:
         """Blend the colours along the lines (`step_px` apart samples) of the model as posed now
-        into the bodies' local histograms."""
+        into the local histograms."""
         o = self.options
-        if o.local_global_weight is None:
-            return
         box = self.arm.box(self.camera, (o.lines.half + 2) * step_px)
-        if box is None:
+        if o.local_global_weight is None or box is None:
             return
-        fine = self.arm.mask(self.camera, box, o.supersample)
-        uv, n, X, body = self._outer(fine, box, step_px)
-        clear = self._occluder_clear(uv, n, X, step_px)
-        if not clear.any():
-            return
-        uv, n, body = uv[clear], n[clear], body[clear]
-        pos = line_positions(uv, n, step_px, o.lines.half)
-        model = self._own_samples(fine, box, pos)
+        bins = self.colours.bin_image(rgb)
         k_px = np.arange(-o.lines.half, o.lines.half + 1) * step_px
-        self.local.learn(self.colours.bin_image(rgb), pos, model, body, k_px, rate)
+        for g in self._groups(box, step_px):
+            if g.uv.shape[0]:
+                pos = line_positions(g.uv, g.n, step_px, o.lines.half)
+                model = self._own_samples(g.fine, box, pos)
+                self.local.learn(bins, pos, model, g.slot, k_px, rate)
 
     def _border_clear(self, uv: np.ndarray, step_px: float) -> np.ndarray:
         """Which contour points (N, 2) px have lines that the image border does not cut."""
@@ -344,6 +360,47 @@ class ArmSilhouetteRefiner:
             )
         return uv[keep], n[keep], X[keep], body[keep]
 
+    def _inner(
+        self, part: np.ndarray, box: tuple[int, int, int, int], step_px: float, tool: bool
+    ) -> tuple[np.ndarray, ...]:
+        """Contour points, normals, generators and bodies of a part's silhouette `part` (the
+        tool's when `tool`, else the links') where that part is in front and the other part lies
+        just outside."""
+        uv, n = contour_points(part, box[:2], self.options.supersample)
+        inside = self._border_clear(uv, step_px)
+        uv, n = uv[inside], n[inside]
+        if uv.shape[0] == 0:
+            return uv, n, np.zeros((0, 3)), np.zeros(0, int)
+        pick = np.linspace(0, uv.shape[0] - 1, min(2 * self.options.lines.points, uv.shape[0]))
+        uv, n = uv[pick.astype(int)], n[pick.astype(int)]
+        X, body, _ = self.arm.raycast(self.camera, uv - self.scale * n)
+        _, behind, _ = self.arm.raycast(self.camera, uv + 2.0 * self.scale * n)
+        front = (body >= 0) & (self.arm.tool_body[body] == tool)
+        keep = np.flatnonzero(front & (behind >= 0) & (self.arm.tool_body[behind] != tool))
+        keep = keep[
+            np.linspace(0, keep.size - 1, min(self.options.inner_points, keep.size)).astype(int)
+        ]
+        return uv[keep], n[keep], X[keep], body[keep]
+
+    def _groups(self, box: tuple[int, int, int, int], step_px: float) -> list[_LineGroup]:
+        """The model's line groups as posed now, clear of static occluders: the union
+        silhouette's (outer) lines, then the inner lines of the tool over the links and of the
+        links over the tool."""
+        o = self.options
+        fine = self.arm.mask(self.camera, box, o.supersample)
+        found = [(self._outer(fine, box, step_px), 0, fine)]
+        if o.inner_points > 0 and o.local_global_weight is not None:
+            for geoms, tool in ((self.arm.tool_geoms, True), (self.arm.link_geoms, False)):
+                part = self.arm.mask(self.camera, box, o.supersample, geoms)
+                found.append((self._inner(part, box, step_px, tool), self.arm.model.nbody, part))
+        groups = []
+        for (uv, n, X, body), offset, mask in found:
+            clear = self._occluder_clear(uv, n, X, step_px)
+            groups.append(
+                _LineGroup(uv[clear], n[clear], X[clear], body[clear], body[clear] + offset, mask)
+            )
+        return groups
+
     def _own_samples(
         self, fine: np.ndarray, box: tuple[int, int, int, int], pos: np.ndarray
     ) -> np.ndarray:
@@ -359,24 +416,24 @@ class ArmSilhouetteRefiner:
     def _read(
         self,
         frame: ArmFrame,
-        fine: np.ndarray,
         box: tuple[int, int, int, int],
-        uv: np.ndarray,
-        n: np.ndarray,
-        body: np.ndarray,
+        g: _LineGroup,
         step_px: float,
+        inner: bool,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Offsets (N,) px and weights (N,) px^-2 of lines read in `frame`, cut where they cross
-        the model's own silhouette `fine` (drawn in `box`) again."""
+        """Offsets (N,) px and weights (N,) px^-2 of a group's lines read in `frame`, cut where
+        they cross the group's own silhouette `g.fine` (drawn in `box`) again. Inner lines read
+        their local histograms alone (both sides are robot to the global model)."""
         o = self.options
-        pos = line_positions(uv, n, step_px, o.lines.half)
+        pos = line_positions(g.uv, g.n, step_px, o.lines.half)
         if o.local_global_weight is None:
             p = pos.astype(np.float32)
             P = cv2.remap(frame.posterior, p[..., 0], p[..., 1], cv2.INTER_LINEAR)
         else:
-            P = self.local.posterior(frame.bins, pos, body, frame.colours, o.local_global_weight)
+            colours = None if inner else frame.colours
+            P = self.local.posterior(frame.bins, pos, g.slot, colours, o.local_global_weight)
         mean, var, contrast = sample_offsets(
-            P.astype(np.float64), self._own_samples(fine, box, pos), step_px, o.lines.half
+            P.astype(np.float64), self._own_samples(g.fine, box, pos), step_px, o.lines.half
         )
         min_var = o.lines.min_var_px2 * self.scale**2
         weight = np.clip(contrast - o.lines.min_contrast, 0.0, None) ** 2 / np.maximum(var, min_var)
@@ -389,14 +446,15 @@ class ArmSilhouetteRefiner:
         box = self.arm.box(self.camera, (o.lines.half + 2) * step_px)
         if box is None:
             return None
-        fine = self.arm.mask(self.camera, box, o.supersample)
-        uv, n, X, body = self._outer(fine, box, step_px)
-        clear = self._occluder_clear(uv, n, X, step_px)
-        if clear.sum() < 20:
+        groups = self._groups(box, step_px)
+        if groups[0].uv.shape[0] < 20:
             return None
-        uv, n, X, body = uv[clear], n[clear], X[clear], body[clear]
-        offset, weight = self._read(frame, fine, box, uv, n, body, step_px)
-        return ArmLines(uv, n, X, offset, weight, body)
+        parts = []
+        for i, g in enumerate(groups):
+            if g.uv.shape[0]:
+                offset, weight = self._read(frame, box, g, step_px, inner=i > 0)
+                parts.append((g.uv, g.n, g.X, offset, weight, g.body))
+        return ArmLines(*(np.concatenate(c) for c in zip(*parts)))
 
     def fit(
         self,

@@ -29,69 +29,66 @@ def bilinear_corners(pos: np.ndarray, shape: tuple[int, int]) -> tuple[np.ndarra
 
 
 class LocalColours:
-    """Normalised colour histograms (bins^3 each) inside (`fg`) and outside (`bg`) the contour of
-    each of `bodies` (model body ids; `nbody` bodies in all), learnt from line samples up to
-    `reach_px` from the contour."""
+    """Normalised colour histograms (bins^3 each) inside (`fg`) and outside (`bg`) the contour
+    of each slot (an int key: one body's outer contour, say), learnt from line samples up to
+    `reach_px` from the contour; a slot's histograms exist once it has been seen."""
 
-    def __init__(self, bodies: np.ndarray, nbody: int, bins: int, reach_px: float) -> None:
-        self.slot = np.full(nbody, -1)
-        self.slot[bodies] = np.arange(len(bodies))
+    def __init__(self, bins: int, reach_px: float) -> None:
         self.bins = bins
         self.reach_px = reach_px
-        self.fg = np.zeros((len(bodies), bins**3), np.float32)
-        self.bg = np.zeros((len(bodies), bins**3), np.float32)
-        self.known = np.zeros((len(bodies), 2), bool)
-        """Per body: whether its inside / outside histogram has been learnt."""
+        self.fg: dict[int, np.ndarray] = {}
+        self.bg: dict[int, np.ndarray] = {}
 
     def learn(
         self,
         bin_image: np.ndarray,
         pos: np.ndarray,
         model: np.ndarray,
-        body: np.ndarray,
+        slot: np.ndarray,
         k_px: np.ndarray,
         rate: float,
     ) -> None:
         """Blend in the colours (bin image H x W, `ColourModel.bin_image`) at line samples `pos`
-        (N, K, 2) px, at offsets `k_px` (K,) along the outward normal from the contour of bodies
-        `body` (N,): inside where the model's own mask reads `model` (N, K) > 0.5, outside where
-        it reads < 0.5, both beyond 1 px and within `reach_px`. A first view is taken whole."""
+        (N, K, 2) px, at offsets `k_px` (K,) along the outward normal from the contour, of lines
+        in slots `slot` (N,): inside where the model's own mask reads `model` (N, K) > 0.5,
+        outside where it reads < 0.5, both beyond 1 px and within `reach_px`. A slot's first
+        view is taken whole."""
         px = np.rint(np.clip(pos, 0, [bin_image.shape[1] - 1, bin_image.shape[0] - 1]))
         idx = bin_image[px[..., 1].astype(np.int64), px[..., 0].astype(np.int64)]
         near = (np.abs(k_px) > 1.0) & (np.abs(k_px) <= self.reach_px)
         sides = ((model > 0.5) & (k_px < 0) & near, (model < 0.5) & (k_px > 0) & near)
-        slots = self.slot[body]
-        for side, (hist, take) in enumerate(zip((self.fg, self.bg), sides)):
-            for s in np.unique(slots[slots >= 0]):
-                values = idx[(slots == s)[:, None] & take]
+        for hists, take in zip((self.fg, self.bg), sides):
+            for s in np.unique(slot).tolist():
+                values = idx[(slot == s)[:, None] & take]
                 if values.size < 10:
                     continue
                 new = np.bincount(values, minlength=self.bins**3).astype(np.float32)
                 new /= new.sum()
-                r = rate if self.known[s, side] else 1.0
-                hist[s] = (1.0 - r) * hist[s] + r * new
-                self.known[s, side] = True
+                old = hists.get(s)
+                hists[s] = new if old is None else (1.0 - rate) * old + rate * new
 
     def posterior(
         self,
         bin_image: np.ndarray,
         pos: np.ndarray,
-        body: np.ndarray,
-        colours: ColourModel,
+        slot: np.ndarray,
+        colours: ColourModel | None,
         global_weight: float,
     ) -> np.ndarray:
-        """P(body | colour) (N, K) at line samples `pos` (N, K, 2) px of bodies `body` (N,),
-        bilinear between pixels: each body's histograms blended with the global `colours`
-        (weight `global_weight`), clipped to [0.01, 0.99]."""
+        """P(inside | colour) (N, K) at line samples `pos` (N, K, 2) px of lines in slots
+        `slot` (N,), bilinear between pixels: each slot's histograms blended with the global
+        `colours` (weight `global_weight`), which also stand in for a side not yet seen (None:
+        no global model; an unseen side reads 0.5). Clipped to [0.01, 0.99]."""
         corners, weights = bilinear_corners(pos, bin_image.shape)
         idx = bin_image[corners[..., 1], corners[..., 0]]  # (N, K, 4)
-        slots = self.slot[body]
-        s = np.maximum(slots, 0)[:, None, None]
-        ok = (slots >= 0)[:, None, None]
-        fg = np.where(ok & self.known[s, 0], self.fg[s, idx], colours.fg[idx])
-        bg = np.where(ok & self.known[s, 1], self.bg[s, idx], colours.bg[idx])
-        w = global_weight
-        P = (fg + w * colours.fg[idx] + 1e-6) / (
-            fg + bg + w * (colours.fg[idx] + colours.bg[idx]) + 2e-6
-        )
+        P = np.full(idx.shape, 0.5)
+        for s in np.unique(slot).tolist():
+            rows = slot == s
+            i = idx[rows]
+            g_fg = colours.fg[i] if colours is not None else np.zeros(i.shape)
+            g_bg = colours.bg[i] if colours is not None else np.zeros(i.shape)
+            fg = self.fg[s][i] if s in self.fg else g_fg
+            bg = self.bg[s][i] if s in self.bg else g_bg
+            w = global_weight if colours is not None else 0.0
+            P[rows] = (fg + w * g_fg + 1e-6) / (fg + bg + w * (g_fg + g_bg) + 2e-6)
         return np.clip((P * weights).sum(-1), 0.01, 0.99)
