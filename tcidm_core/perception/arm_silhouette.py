@@ -361,22 +361,31 @@ class ArmSilhouetteRefiner:
         return uv[keep], n[keep], X[keep], body[keep]
 
     def _inner(
-        self, part: np.ndarray, box: tuple[int, int, int, int], step_px: float, tool: bool
+        self,
+        part: np.ndarray,
+        other: np.ndarray,
+        box: tuple[int, int, int, int],
+        step_px: float,
+        tool: bool,
     ) -> tuple[np.ndarray, ...]:
         """Contour points, normals, generators and bodies of a part's silhouette `part` (the
-        tool's when `tool`, else the links') where that part is in front and the other part lies
-        just outside."""
-        uv, n = contour_points(part, box[:2], self.options.supersample)
+        tool's when `tool`, else the links'; supersampled in `box`) where the `other` part's
+        silhouette lies just outside and `part` is in front."""
+        sub = self.options.supersample
+        uv, n = contour_points(part, box[:2], sub)
         inside = self._border_clear(uv, step_px)
         uv, n = uv[inside], n[inside]
+        out = np.rint(((uv + 2.0 * self.scale * n - box[:2]) + 0.5) * sub - 0.5).astype(int)
+        h, w = other.shape
+        ok = (out[:, 0] >= 0) & (out[:, 0] < w) & (out[:, 1] >= 0) & (out[:, 1] < h)
+        ok[ok] = other[out[ok, 1], out[ok, 0]] > 0
+        uv, n = uv[ok], n[ok]
         if uv.shape[0] == 0:
             return uv, n, np.zeros((0, 3)), np.zeros(0, int)
-        pick = np.linspace(0, uv.shape[0] - 1, min(2 * self.options.lines.points, uv.shape[0]))
+        pick = np.linspace(0, uv.shape[0] - 1, min(2 * self.options.inner_points, uv.shape[0]))
         uv, n = uv[pick.astype(int)], n[pick.astype(int)]
         X, body, _ = self.arm.raycast(self.camera, uv - self.scale * n)
-        _, behind, _ = self.arm.raycast(self.camera, uv + 2.0 * self.scale * n)
-        front = (body >= 0) & (self.arm.tool_body[body] == tool)
-        keep = np.flatnonzero(front & (behind >= 0) & (self.arm.tool_body[behind] != tool))
+        keep = np.flatnonzero((body >= 0) & (self.arm.tool_body[body] == tool))
         keep = keep[
             np.linspace(0, keep.size - 1, min(self.options.inner_points, keep.size)).astype(int)
         ]
@@ -387,12 +396,20 @@ class ArmSilhouetteRefiner:
         silhouette's (outer) lines, then the inner lines of the tool over the links and of the
         links over the tool."""
         o = self.options
-        fine = self.arm.mask(self.camera, box, o.supersample)
-        found = [(self._outer(fine, box, step_px), 0, fine)]
-        if o.inner_points > 0 and o.local_global_weight is not None:
-            for geoms, tool in ((self.arm.tool_geoms, True), (self.arm.link_geoms, False)):
-                part = self.arm.mask(self.camera, box, o.supersample, geoms)
-                found.append((self._inner(part, box, step_px, tool), self.arm.model.nbody, part))
+        inner = o.inner_points > 0 and o.local_global_weight is not None
+        if not inner:
+            fine = self.arm.mask(self.camera, box, o.supersample)
+            found = [(self._outer(fine, box, step_px), 0, fine)]
+        else:
+            tool = self.arm.mask(self.camera, box, o.supersample, self.arm.tool_geoms)
+            link = self.arm.mask(self.camera, box, o.supersample, self.arm.link_geoms)
+            fine = np.maximum(tool, link)
+            nb = self.arm.model.nbody
+            found = [
+                (self._outer(fine, box, step_px), 0, fine),
+                (self._inner(tool, link, box, step_px, True), nb, tool),
+                (self._inner(link, tool, box, step_px, False), nb, link),
+            ]
         groups = []
         for (uv, n, X, body), offset, mask in found:
             clear = self._occluder_clear(uv, n, X, step_px)

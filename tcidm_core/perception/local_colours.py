@@ -29,15 +29,23 @@ def bilinear_corners(pos: np.ndarray, shape: tuple[int, int]) -> tuple[np.ndarra
 
 
 class LocalColours:
-    """Normalised colour histograms (bins^3 each) inside (`fg`) and outside (`bg`) the contour
-    of each slot (an int key: one body's outer contour, say), learnt from line samples up to
-    `reach_px` from the contour; a slot's histograms exist once it has been seen."""
+    """Normalised colour histograms (bins^3 each) inside and outside the contour of each slot
+    (an int key: one body's outer contour, say), learnt from line samples up to `reach_px` from
+    the contour; a slot's histograms exist once it has been seen.
+
+    A histogram h is stored as (raw, c) with h = c raw, so that forgetting (h <- (1 - r) h +
+    r new) touches only the bins of the new samples: c <- (1 - r) c, raw += r new / c."""
 
     def __init__(self, bins: int, reach_px: float) -> None:
         self.bins = bins
         self.reach_px = reach_px
-        self.fg: dict[int, np.ndarray] = {}
-        self.bg: dict[int, np.ndarray] = {}
+        self._hists: tuple[dict[int, list], dict[int, list]] = ({}, {})
+        """Inside and outside: slot -> [raw (bins^3,) float32, c]."""
+
+    def histogram(self, slot: int, inside: bool) -> np.ndarray | None:
+        """A slot's normalised histogram (bins^3,) inside or outside its contour; None unseen."""
+        entry = self._hists[0 if inside else 1].get(slot)
+        return None if entry is None else entry[0] * np.float32(entry[1])
 
     def learn(
         self,
@@ -57,15 +65,22 @@ class LocalColours:
         idx = bin_image[px[..., 1].astype(np.int64), px[..., 0].astype(np.int64)]
         near = (np.abs(k_px) > 1.0) & (np.abs(k_px) <= self.reach_px)
         sides = ((model > 0.5) & (k_px < 0) & near, (model < 0.5) & (k_px > 0) & near)
-        for hists, take in zip((self.fg, self.bg), sides):
+        for hists, take in zip(self._hists, sides):
             for s in np.unique(slot).tolist():
                 values = idx[(slot == s)[:, None] & take]
                 if values.size < 10:
                     continue
-                new = np.bincount(values, minlength=self.bins**3).astype(np.float32)
-                new /= new.sum()
-                old = hists.get(s)
-                hists[s] = new if old is None else (1.0 - rate) * old + rate * new
+                entry = hists.get(s)
+                if entry is None:
+                    entry = hists[s] = [np.zeros(self.bins**3, np.float32), 1.0]
+                    r = 1.0
+                else:
+                    r = rate
+                    entry[1] *= 1.0 - r
+                if entry[1] < 1e-20:  # fold c back into raw before float32 overflows
+                    entry[0] *= np.float32(entry[1])
+                    entry[1] = 1.0
+                np.add.at(entry[0], values, np.float32(r / entry[1] / values.size))
 
     def posterior(
         self,
@@ -87,8 +102,9 @@ class LocalColours:
             i = idx[rows]
             g_fg = colours.fg[i] if colours is not None else np.zeros(i.shape)
             g_bg = colours.bg[i] if colours is not None else np.zeros(i.shape)
-            fg = self.fg[s][i] if s in self.fg else g_fg
-            bg = self.bg[s][i] if s in self.bg else g_bg
+            inside, outside = self._hists[0].get(s), self._hists[1].get(s)
+            fg = g_fg if inside is None else inside[0][i] * inside[1]
+            bg = g_bg if outside is None else outside[0][i] * outside[1]
             w = global_weight if colours is not None else 0.0
             P[rows] = (fg + w * g_fg + 1e-6) / (fg + bg + w * (g_fg + g_bg) + 2e-6)
         return np.clip((P * weights).sum(-1), 0.01, 0.99)
