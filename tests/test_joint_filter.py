@@ -60,3 +60,17 @@ def test_frames_without_a_fit_leave_the_prediction_standing() -> None:
     f.update(q_pred, q_pred, None)
     assert np.allclose(f.q, [0.1, 0.0, -0.1])
     assert np.all(np.diag(f.P) > 0)
+
+
+def test_smoothing_over_the_whole_sequence_beats_the_filter() -> None:
+    noise = np.array([0.02, 0.02])
+    _, _, f = _run(noise, np.diag(1 / noise**2))
+    q_true = np.array([0.6, -0.3]) * np.arange(1, 121)[:, None] / 30
+    q_filtered = np.array([h[2][:2] for h in f.history])
+    q_smoothed = f.smoothed()
+    assert q_smoothed.shape == q_true.shape
+    err_f = np.abs(q_filtered - q_true).mean()
+    err_s = np.abs(q_smoothed - q_true).mean()
+    assert err_s < 0.7 * err_f, (err_s, err_f)
+    # The last frame has nothing after it: smoothing leaves it as filtered.
+    np.testing.assert_allclose(q_smoothed[-1], q_filtered[-1])

@@ -185,7 +185,7 @@ class ArmOptions:
     track_weight: float = 0.1
     colour_bins: int = 64
     local_global_weight: float | None = 1.0
-    local_reach_px: float = 6.0
+    local_reach_px: float = 4.0
     inner_points: int = 150
 
 
@@ -255,6 +255,8 @@ class ArmSilhouetteRefiner:
         """The last fit's information about the joints (rad^-2), before `line_info`."""
         self.seen = False
         """Whether the last fit had contour lines."""
+        self.levels: list[int] = []
+        """The effector level of every `refine` so far."""
         self.arm.set(self.q, level)
         mask0 = self._full_mask()
         self.colours = ColourModel.from_mask(rgb0, mask0, self.band_px, o.colour_bins)
@@ -523,6 +525,17 @@ class ArmSilhouetteRefiner:
             q = np.clip(q + dq, self.arm.lower, self.arm.upper)
         return q
 
+    def smoothed_poses(self) -> np.ndarray:
+        """The TCP poses (k, 4, 4, base frame) of every `refine` so far from the joints smoothed
+        over the whole sequence (`JointFilter.smoothed`)."""
+        q_smooth = self.filter.smoothed()
+        out = np.empty((len(self.levels), 4, 4))
+        for k, (q, level) in enumerate(zip(q_smooth, self.levels)):
+            self.arm.set(np.clip(q, self.arm.lower, self.arm.upper), level)
+            out[k] = self.arm.T_base_tcp()
+        self.arm.set(self.q, self.levels[-1] if self.levels else 0)
+        return out
+
     def refine(self, tracker: ToolTracker, rgb: np.ndarray) -> np.ndarray:
         """This frame's TCP pose (4x4, base frame) from the joint fit; sets the tracker's effector
         level, and the colour model learns this frame's colours at the fitted pose."""
@@ -548,6 +561,8 @@ class ArmSilhouetteRefiner:
         self.filter.update(q_pred, q, self.options.line_info * self.info if self.seen else None)
         if not self.seen:
             self.filter.v *= 0.7  # the motion must not run away unseen
+            self.filter.record()
+        self.levels.append(tracker.level)
         self.q = q
         self.learn(rgb)
         return self.arm.T_base_tcp()

@@ -6,6 +6,9 @@ line of sight). A fixed prior about an extrapolated pose either holds the well-o
 back or lets the poorly observed ones wander. The filter carries each direction's own uncertainty
 from frame to frame: the Gauss-Newton fit is weighed against the predicted joints' information,
 and the fit's information (its normal matrix) updates the state's covariance.
+
+The whole video is at hand, so `smoothed` runs the Rauch-Tung-Striebel pass backwards over the
+filtered states: each frame's joints then also draw on the frames after it.
 """
 
 from __future__ import annotations
@@ -38,18 +41,23 @@ class JointFilter:
         g = np.r_[np.full(n, 0.5 * dt_s**2), np.full(n, dt_s)]
         self.Q = accel_rad_s2**2 * np.outer(g, g) * np.tile(np.eye(n), (2, 2))
         self._P_pred = self.P
+        self._x_pred = np.r_[self.q, self.v]
+        self.history: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+        """Per update: the predicted state (2n,) and covariance, then the filtered ones."""
 
     def reset(self, q: np.ndarray, position_rad: float, velocity_rad_s: float) -> None:
         """Restart at joints `q` (rad), at rest, with these standard deviations."""
         n = self.q.size
         self.q, self.v = np.asarray(q, float).copy(), np.zeros(n)
         self.P = np.diag(np.r_[np.full(n, position_rad**2), np.full(n, velocity_rad_s**2)])
+        self.history = []
 
     def predict(self) -> tuple[np.ndarray, np.ndarray]:
         """The next frame's predicted joints (n,) rad and their information matrix (n, n)
         rad^-2 (the inverse of their predicted covariance)."""
         n = self.q.size
         self._P_pred = self.F @ self.P @ self.F.T + self.Q
+        self._x_pred = self.F @ np.r_[self.q, self.v]
         q_pred = self.q + self.dt_s * self.v
         return q_pred, np.linalg.inv(self._P_pred[:n, :n])
 
@@ -66,3 +74,30 @@ class JointFilter:
             P = P - gain @ (P[:n, :n] - P_qq) @ gain.T
         self.P = 0.5 * (P + P.T)
         self.q, self.v = x[:n], x[n:]
+        self.record()
+
+    def record(self) -> None:
+        """Store this step's prediction and the filtered state for `smoothed` (again after a
+        change to the state, such as damping the velocity: the last record is replaced)."""
+        entry = (self._x_pred, self._P_pred, np.r_[self.q, self.v], self.P.copy())
+        if self.history and self.history[-1][0] is self._x_pred:
+            self.history[-1] = entry
+        else:
+            self.history.append(entry)
+
+    def smoothed(self) -> np.ndarray:
+        """The joints (updates, n) rad of every recorded update, smoothed backwards
+        (Rauch-Tung-Striebel) over the whole sequence."""
+        if not self.history:
+            return np.zeros((0, self.q.size))
+        n = self.q.size
+        x_s, P_s = self.history[-1][2], self.history[-1][3]
+        out = [x_s[:n]]
+        for k in range(len(self.history) - 2, -1, -1):
+            _, _, x_f, P_f = self.history[k]
+            x_p, P_p = self.history[k + 1][0], self.history[k + 1][1]
+            C = np.linalg.solve(P_p, self.F @ P_f).T  # P_f F^T P_p^-1 (P_p symmetric)
+            x_s = x_f + C @ (x_s - x_p)
+            P_s = P_f + C @ (P_s - P_p) @ C.T
+            out.append(x_s[:n])
+        return np.array(out[::-1])

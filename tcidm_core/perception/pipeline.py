@@ -171,6 +171,7 @@ def perceive(
     prev = gray0
     silhouettes: dict[str, SilhouetteRefiner] = {}
     arms: dict[str, ArmSilhouetteRefiner] = {}
+    arm_frames: dict[str, list[int]] = {}
     warnings: list[str] = []
     if settings.refine and settings.frame0_refine == "arm" and not depth_src.per_frame:
         if bundle.q0 is None or cameras is not None:
@@ -233,6 +234,7 @@ def perceive(
                     )
                 elif settings.refine and tool in arms:
                     T = arms[tool].refine(tr, bundle.frames[t])
+                    arm_frames.setdefault(tool, []).append(t)
                     ok = arms[tool].seen  # valid: the arm's contour placed it
                 elif settings.refine and settings.frame0_refine != "edges":
                     if tool not in silhouettes:
@@ -253,6 +255,9 @@ def perceive(
         prev = gray
         if progress is not None:
             progress(1)
+    for tool, frames in arm_frames.items():
+        if settings.smooth_arm:
+            out_T[tool][frames] = arms[tool].smoothed_poses()
     ms = 1e3 * (time.perf_counter() - start) / n
     tracks = []
     heads: dict[str, dict[str, Any]] = {}

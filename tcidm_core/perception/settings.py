@@ -63,6 +63,9 @@ class PerceptionSettings:
     """Model refinement without per-frame depth: arm (the silhouette of the whole arm fitted in
     joint space from `q0`; silhouette when the bundle has no `q0`), silhouette (the tool's own,
     region-based: colour histograms along contour normals) or edges (Canny distance transform)."""
+    smooth_arm: bool = True
+    """With the arm fit: smooth its joints over the whole video once every frame is fitted
+    (Rauch-Tung-Striebel over the joint filter), so each pose also draws on the later frames."""
     edge_iterations: int = 4
     edge_points: int = 150
     refine_pixels: int = 400
