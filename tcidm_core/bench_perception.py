@@ -82,7 +82,8 @@ def run(
     if unknown:
         raise TcidmError(f"unknown condition(s) {unknown}; valid: {list(CONDITIONS)}")
     rows: list[dict[str, Any]] = []
-    plot_data = None
+    plot_data: dict[str, tuple[str, int, np.ndarray, np.ndarray, np.ndarray]] = {}
+    """Per condition: the default's first scenario with a dark gripper (else its first)."""
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp) if cache is None else cache
         for seed, texture, occluder in SCENARIOS[:n_scenarios]:
@@ -127,21 +128,13 @@ def run(
                             "ms": result.ms_per_frame,
                         }
                     )
-                    if (
-                        plot_path is not None
-                        and texture == "dark"
-                        and cond_name == "flicker 1%"
-                        and method == "default"
-                        and plot_data is None
-                    ):
-                        plot_data = (
-                            gt.times,
-                            gt.T_base_tcp,
-                            T,
-                            f"seed {seed}, dark gripper, 1% flicker",
-                        )
-    if plot_path is not None and plot_data is not None:
-        plot_trajectory(plot_path, *plot_data)
+                    if method == "default" and plot_data.get(cond_name, (None,))[0] != "dark":
+                        plot_data[cond_name] = (texture, seed, gt.times, gt.T_base_tcp, T)
+    if plot_path is not None and plot_data:
+        # 1 % flicker on a dark gripper when it ran; else the first condition that ran.
+        name = "flicker 1%" if "flicker 1%" in plot_data else next(iter(plot_data))
+        kind, number, times, T_true, T_est = plot_data[name]
+        plot_trajectory(plot_path, times, T_true, T_est, f"seed {number}, {kind} gripper, {name}")
     return format_rows(rows, n_scenarios, width, height)
 
 

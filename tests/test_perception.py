@@ -398,3 +398,16 @@ def test_unknown_tracker_backend_names_the_valid_ones(bundle_dir: Path, franka: 
 
     with pytest.raises(ConfigError, match=r"perception\.tracker = 'tapir'.*'cotracker3'"):
         perceive(load_bundle(bundle_dir), franka, PerceptionSettings(tracker="tapir"))
+
+
+def test_bench_plots_the_condition_that_ran(franka: Embodiment, tmp_path: Path) -> None:
+    """Without the 1 % flicker condition the plot is of the first condition run, and says so."""
+    from tcidm_core.bench_perception import run
+
+    plot = tmp_path / "plot.png"
+    table = run(
+        franka, 160, 120, 1.0, n_scenarios=2, plot_path=plot, conditions=["exact"], cache=tmp_path
+    )
+    assert plot.is_file() and cv2.imread(str(plot)) is not None
+    rows = [line.split() for line in table.splitlines() if line.startswith("exact")]
+    assert [r[1] for r in rows] == ["default", "paper", "2D"], table
