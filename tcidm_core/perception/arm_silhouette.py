@@ -186,7 +186,7 @@ class ArmOptions:
     colour_bins: int = 64
     local_global_weight: float | None = 1.0
     local_reach_px: float = 4.0
-    inner_points: int = 300
+    inner_points: int = 600
 
 
 @dataclass
