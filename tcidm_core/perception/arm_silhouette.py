@@ -7,9 +7,11 @@ carries the tool is several times larger and hangs from a base whose pose in the
 moves (links, wrist, tool) gives the tool's range through the kinematic chain, with no drift.
 
 The measurements are those of `silhouette.py` (where the colour posterior puts the contour along
-correspondence lines normal to the model's contour); the unknowns are the arm's joint angles
-(rad), with each contour generator's Jacobian from MuJoCo. Lines that a static occluder (seen in
-the frame-0 depth in front of the model) or the image border cut are dropped.
+correspondence lines normal to the model's contour), read in each body's local colour histograms
+(`local_colours.py`); inner lines cover the contours inside the silhouette where the tool passes
+in front of the links or behind them. The unknowns are the arm's joint angles (rad), with each
+contour generator's Jacobian from MuJoCo. Lines that a static occluder (seen in the frame-0 depth
+in front of the model) or the image border cut are dropped.
 
 Frames: points in the base frame (m); the camera is OpenCV optical; pixel sizes are for 640 px
 wide frames and scale with the width.
@@ -223,9 +225,9 @@ class ArmLines(ContourLines):
 
 class ArmSilhouetteRefiner:
     """Per-tool state of the joint-space silhouette fit through a video: the joint filter (the
-    arm's joints, their velocities and covariance), the colour model of the robot against its
-    surroundings (learnt at frame 0, blended on), the contour bias at frame 0 and the static
-    occluders' depth."""
+    arm's joints, their velocities and covariance), the colour models (the robot against its
+    surroundings, and each body's local histograms; learnt at frame 0, blended on), the contour
+    bias at frame 0 and the static occluders' depth."""
 
     def __init__(
         self,
