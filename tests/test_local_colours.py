@@ -29,11 +29,16 @@ def _image() -> np.ndarray:
     return rgb
 
 
-def test_a_body_read_in_its_own_histograms_separates_colours_the_global_model_confuses() -> None:
+def _models() -> tuple[np.ndarray, ColourModel, np.ndarray, LocalColours]:
+    """The image, its global model (left half against right), its bin image and empty local
+    histograms."""
     rgb = _image()
     colours = ColourModel.from_mask(rgb, np.arange(40)[None, :].repeat(30, 0) < 20, 40.0, BINS)
-    bins = colours.bin_image(rgb)
-    local = LocalColours(BINS, reach_px=5.0)
+    return rgb, colours, colours.bin_image(rgb), LocalColours(BINS, reach_px=5.0)
+
+
+def test_a_body_read_in_its_own_histograms_separates_colours_the_global_model_confuses() -> None:
+    rgb, colours, bins, local = _models()
     pos_a, model, k = _lines(2)
     pos_b, _, _ = _lines(22)
     slots_a, slots_b = np.zeros(40, int), np.ones(40, int)
@@ -50,10 +55,7 @@ def test_a_body_read_in_its_own_histograms_separates_colours_the_global_model_co
 
 
 def test_an_unseen_slot_reads_the_global_model_or_even_odds_without_one() -> None:
-    rgb = _image()
-    colours = ColourModel.from_mask(rgb, np.arange(40)[None, :].repeat(30, 0) < 20, 40.0, BINS)
-    bins = colours.bin_image(rgb)
-    local = LocalColours(BINS, reach_px=5.0)
+    rgb, colours, bins, local = _models()
     pos, _, _ = _lines(2)
     slots = np.full(40, 7)
     P = local.posterior(bins, pos, slots, colours, global_weight=1.0)

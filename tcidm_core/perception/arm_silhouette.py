@@ -334,10 +334,8 @@ class ArmSilhouetteRefiner:
         """Which lines no static occluder crosses (the model is hidden where one does)."""
         if uv.shape[0] == 0:
             return np.zeros(0, bool)
-        half = self.options.lines.half
         _, z = self.camera.project(X)
-        k = np.arange(-half, half + 1) * step_px
-        pos = (uv[:, None, :] + k[None, :, None] * n[:, None, :]).astype(np.float32)
+        pos = line_positions(uv, n, step_px, self.options.lines.half).astype(np.float32)
         occ = cv2.remap(self.occluder_depth, pos[..., 0], pos[..., 1], cv2.INTER_NEAREST)
         return occ.min(axis=1) > z - self.options.occluder_m
 
