@@ -5,7 +5,7 @@
 
 On every `--every`-th frame the arm's silhouette fit (`arm_silhouette.py`) starts at the true
 joints and runs against that frame's colour posterior, with the colour model learnt along the
-true trajectory. With a weak prior (0.5 rad) the result shows where the contour measurements
+true trajectory and the effector at the model level nearest its true opening. With a weak prior (0.5 rad) the result shows where the contour measurements
 alone put the TCP; with the prior at the truth (0.05 rad) how much of that the prior hides. When
 the weak-prior error is as large as the tracker's (`tcidm bench perception`, "frame-0 depth"),
 better tracking cannot help: the segmentation must improve. `--cache` shares the folders of
@@ -55,9 +55,11 @@ def measure(folder: Path, every: int) -> dict[str, tuple[float, float]]:
     )
     errors: dict[str, list[tuple[float, float]]] = {name: [] for name in PRIORS_RAD}
     no_tracks = np.zeros((0, 2)), np.zeros((0, 3))
+    openings_m = np.array([float(m.aperture_m or 0.0) for m in models])
     for t in range(1, bundle.n_frames):
         q_true = truth.q[t][arm.arm.joint_index]
-        arm.arm.set(q_true, tracker.level)
+        level = int(np.argmin(np.abs(openings_m - truth.aperture_m[t])))  # the true opening
+        arm.arm.set(q_true, level)
         if t % every == 0:
             T_true = arm.arm.T_base_tcp()
             rgb = bundle.frames[t]
@@ -66,11 +68,11 @@ def measure(folder: Path, every: int) -> dict[str, tuple[float, float]]:
                 info = arm.options.line_info * 20.0 / prior_rad**2 * np.eye(q_true.size)
                 q = q_true
                 for _ in range(2):
-                    q = arm.fit(q, tracker.level, frame, *no_tracks, q_true, info)
-                arm.arm.set(q, tracker.level)
+                    q = arm.fit(q, level, frame, *no_tracks, q_true, info)
+                arm.arm.set(q, level)
                 dp, dr = pose_errors(arm.arm.T_base_tcp()[None], T_true[None])
                 errors[name].append((float(dp[0]), float(dr[0])))
-            arm.arm.set(q_true, tracker.level)
+            arm.arm.set(q_true, level)
         arm.learn(bundle.frames[t])
     return {name: tuple(np.mean(e, axis=0)) for name, e in errors.items()}  # type: ignore[misc]
 
