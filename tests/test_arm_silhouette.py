@@ -16,7 +16,7 @@ from tcidm_core.bench_perception import pose_errors
 from tcidm_core.camera import PinholeCamera
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.perception.arm_depth import ArmDepthFit
-from tcidm_core.perception.arm_silhouette import ArmModel, ArmSilhouetteRefiner
+from tcidm_core.perception.arm_silhouette import ArmModel, ArmOptions, ArmSilhouetteRefiner
 from tcidm_core.perception.bundle import load_bundle
 from tcidm_core.perception.pipeline import perceive
 from tcidm_core.perception.settings import PerceptionSettings
@@ -121,6 +121,51 @@ def test_arm_fit_recovers_the_tool_range_that_its_own_silhouette_leaves_loose(
     dp, dr = pose_errors(T[None], T_true[None])
     assert dp0[0] > 3.5
     assert dp[0] < 0.3 and dr[0] < 1.0, (dp[0], dr[0])
+
+
+def test_robust_arm_fit_is_not_dragged_by_a_band_of_robot_colour_beside_the_tool(
+    franka: Embodiment,
+) -> None:
+    """A 5 px band of the arm's colour along one side of the gripper (a held object, a misread
+    shadow) moves the contour that those lines find outwards: least squares follows it, the Huber
+    fit (`robust_steps`) stays nearer the true joints (measured: 0.88 cm / 11.1 deg against
+    0.28 cm / 4.3 deg)."""
+    camera = PinholeCamera.look_at(
+        640, 480, 50.0, np.array([1.5, 0.6, 0.9]), np.array([0.45, 0.0, 0.3])
+    )
+    models = articulated_models(franka, "gripper", levels=3)
+    q_true = franka.home_q.copy()
+    arm = ArmModel(franka, "gripper", models)
+    arm.set(q_true, 2)
+    T_true = arm.T_base_tcp()
+    box = (0, 0, 640, 480)
+    full = arm.mask(camera, box) > 0
+    tool = arm.mask(camera, box, geoms=arm.tool_geoms) > 0
+    band = cv2.dilate(tool.astype(np.uint8), np.ones((11, 11), np.uint8)) > 0
+    band &= ~full
+    band[:, : int(np.flatnonzero(tool.any(axis=0)).mean())] = False  # one side only
+    fine = arm.mask(camera, box, SUPERSAMPLE).astype(np.float32)
+    cover = cv2.resize(fine, (640, 480), interpolation=cv2.INTER_AREA)
+    rgb0 = np.repeat((40 + 180 * cover)[..., None], 3, axis=2).astype(np.uint8)
+    rgb1 = rgb0.copy()
+    rgb1[band] = 220
+    depth0 = np.full((480, 640), 3.0, np.float32)
+    errors = {}
+    for knee in (None, 0.75):
+        options = ArmOptions(robust_steps=knee)
+        tracker = ToolTracker(
+            "gripper", models, camera, T_true, depth0, PerceptionSettings(), 0.085
+        )
+        refiner = ArmSilhouetteRefiner(
+            franka, "gripper", models, camera, q_true, 2, rgb0, depth0, options=options
+        )
+        refiner.filter.reset(q_true, position_rad=0.1, velocity_rad_s=0.1)  # loosely known
+        dp, dr = pose_errors(refiner.refine(tracker, rgb1)[None], T_true[None])
+        errors[knee] = (float(dp[0]), float(dr[0]))
+    assert band.sum() > 200
+    assert errors[None][0] > 0.4 or errors[None][1] > 2.0, errors  # the band does pull
+    assert errors[0.75][0] < 0.5 * errors[None][0], errors
+    assert errors[0.75][1] < 0.5 * errors[None][1], errors
 
 
 def test_frame0_arm_fit_says_when_it_falls_back_to_the_tools_silhouette(franka: Embodiment) -> None:

@@ -151,6 +151,12 @@ class ArmModel:
         return J
 
 
+def huber_weights(residual: np.ndarray, knee: float) -> np.ndarray:
+    """Iteratively reweighted least-squares weights (N,) of the Huber loss: 1 within `knee` of
+    zero, knee / |residual| beyond (a residual's pull stops growing past the knee)."""
+    return np.minimum(1.0, knee / np.maximum(np.abs(residual), 1e-12))
+
+
 def _path_joints(model: mujoco.MjModel, body: int) -> list[int]:
     joints: list[int] = []
     while body > 0:
@@ -175,7 +181,9 @@ class ArmOptions:
     local one (`local_colours.py`; None: the global model alone); `local_reach_px`: how far from
     the contour the local histograms learn; `inner_points`: most lines on the contours inside
     the silhouette, where the tool passes in front of the arm's links or behind them (read in
-    local histograms only; 0: none)."""
+    local histograms only; 0: none); `robust_steps`: the Huber knee of the contour offsets, in
+    line steps (a line that finds the contour farther off, where the colours mislead it, pulls no
+    harder than one at the knee; None: least squares)."""
 
     supersample: int = 4
     lines: SilhouetteOptions = SilhouetteOptions(steps_px=(4.0, 2.0, 1.0, 1.0), points=600)
@@ -189,6 +197,7 @@ class ArmOptions:
     local_global_weight: float | None = 1.0
     local_reach_px: float = 4.0
     inner_points: int = 600
+    robust_steps: float | None = 0.75
 
 
 @dataclass
@@ -503,8 +512,11 @@ class ArmSilhouetteRefiner:
                 "ni,nij,njk->nk", lines.normals, Jp, self.arm.point_jacobians(lines.X, lines.body)
             )
             r = lines.offset - self.bias_px[i]
-            A = (Jn * lines.weight[:, None]).T @ Jn
-            b = (Jn * lines.weight[:, None]).T @ r
+            w = lines.weight
+            if o.robust_steps is not None:
+                w = w * huber_weights(r, o.robust_steps * step)
+            A = (Jn * w[:, None]).T @ Jn
+            b = (Jn * w[:, None]).T @ r
             if anchors_tcp.shape[0]:
                 T = self.arm.T_base_tcp()
                 X = anchors_tcp @ T[:3, :3].T + T[:3, 3]
