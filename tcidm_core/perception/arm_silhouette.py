@@ -282,11 +282,21 @@ class ArmSilhouetteRefiner:
         self.bias_px: list[float] = []
         """Per step: the lines' mean offset (px) at frame 0, read as every later frame is."""
         for step in self._steps():
-            lines = self._lines(frame, step)
-            ok = lines is not None and lines.weight.sum() > 0
-            self.bias_px.append(
-                float(np.sum(lines.weight * lines.offset) / lines.weight.sum()) if ok else 0.0  # type: ignore[union-attr]
-            )
+            self.bias_px.append(self._mean_offset(self._lines(frame, step), step))
+
+    def _mean_offset(self, lines: ArmLines | None, step_px: float) -> float:
+        """The lines' weighted mean offset (px; 0 without lines), under the fit's Huber loss
+        when `robust_steps` is set (a few reweighting passes from the plain mean)."""
+        if lines is None or lines.weight.sum() <= 0:
+            return 0.0
+        mean = float(np.sum(lines.weight * lines.offset) / lines.weight.sum())
+        if self.options.robust_steps is not None:
+            for _ in range(5):
+                w = lines.weight * huber_weights(
+                    lines.offset - mean, self.options.robust_steps * step_px
+                )
+                mean = float(np.sum(w * lines.offset) / w.sum())
+        return mean
 
     def _steps(self) -> list[float]:
         return [max(0.5, s * self.scale) for s in self.options.lines.steps_px]
