@@ -7,10 +7,9 @@ On every `--every`-th frame the arm's silhouette fit (`arm_silhouette.py`) start
 joints and runs against that frame's colour posterior, with the colour model learnt along the
 true trajectory and the effector at the model level nearest its true opening. With a weak prior
 (0.5 rad) the result shows where the contour measurements alone put the TCP; with the prior at
-the truth (0.05 rad) how much of that the prior hides. When
-the weak-prior error is as large as the tracker's (`tcidm bench perception`, "frame-0 depth"),
-better tracking cannot help: the segmentation must improve. `--cache` shares the folders of
-`tcidm bench perception --cache`.
+the truth (0.05 rad) how much of that the prior hides. When the weak-prior error is as large as
+the tracker's (`tcidm bench perception`, "frame-0 depth"), better tracking cannot help: the
+segmentation must improve. `--cache` shares the folders of `tcidm bench perception --cache`.
 """
 
 from __future__ import annotations
