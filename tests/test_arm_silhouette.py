@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import tempfile
 from pathlib import Path
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -21,7 +22,7 @@ from tcidm_core.perception.bundle import load_bundle
 from tcidm_core.perception.pipeline import perceive
 from tcidm_core.perception.settings import PerceptionSettings
 from tcidm_core.perception.silhouette import SUPERSAMPLE, contour_points
-from tcidm_core.perception.tool_model import articulated_models
+from tcidm_core.perception.tool_model import ToolModel, articulated_models
 from tcidm_core.perception.tracker import ToolTracker
 from tcidm_core.registry import load_registry
 from tcidm_core.render import RenderOptions, render_bundle
@@ -41,6 +42,32 @@ def _joints_at(franka: Embodiment, T_base_tcp: np.ndarray, q_start: np.ndarray) 
         tools=(ToolTrack("gripper", T_base_tcp[None], np.ones(1, bool), np.zeros(1)),),
     )
     return franka.solve(plan, q_start).q[0]
+
+
+class _HomeScene(NamedTuple):
+    """The Franka at `home_q` (effector level 2 of 3) seen by a camera, drawn as a clean
+    grey-on-dark silhouette `rgb`."""
+
+    camera: PinholeCamera
+    models: list[ToolModel]
+    arm: ArmModel
+    q_true: np.ndarray
+    T_true: np.ndarray
+    rgb: np.ndarray
+
+
+def _home_scene(franka: Embodiment, width: int = 640, height: int = 480) -> _HomeScene:
+    camera = PinholeCamera.look_at(
+        width, height, 50.0, np.array([1.5, 0.6, 0.9]), np.array([0.45, 0.0, 0.3])
+    )
+    models = articulated_models(franka, "gripper", levels=3)
+    q_true = franka.home_q.copy()
+    arm = ArmModel(franka, "gripper", models)
+    arm.set(q_true, 2)
+    fine = arm.mask(camera, (0, 0, width, height), SUPERSAMPLE).astype(np.float32)
+    cover = cv2.resize(fine, (width, height), interpolation=cv2.INTER_AREA)
+    rgb = np.repeat((40 + 180 * cover)[..., None], 3, axis=2).astype(np.uint8)
+    return _HomeScene(camera, models, arm, q_true, arm.T_base_tcp(), rgb)
 
 
 def test_contour_normals_point_outwards_on_thin_parts_cut_by_the_border() -> None:
@@ -95,17 +122,7 @@ def test_arm_fit_recovers_the_tool_range_that_its_own_silhouette_leaves_loose(
 ) -> None:
     """Frame 1 is the arm posed 4 cm further along the line of sight than the fit starts: drawn
     as a clean silhouette, the joint fit brings the TCP back within 3 mm."""
-    camera = PinholeCamera.look_at(
-        640, 480, 50.0, np.array([1.5, 0.6, 0.9]), np.array([0.45, 0.0, 0.3])
-    )
-    models = articulated_models(franka, "gripper", levels=3)
-    q_true = franka.home_q.copy()
-    arm = ArmModel(franka, "gripper", models)
-    arm.set(q_true, 2)
-    T_true = arm.T_base_tcp()
-    fine = arm.mask(camera, (0, 0, 640, 480), SUPERSAMPLE).astype(np.float32)
-    cover = cv2.resize(fine, (640, 480), interpolation=cv2.INTER_AREA)
-    rgb = np.repeat((40 + 180 * cover)[..., None], 3, axis=2).astype(np.uint8)
+    camera, models, _, q_true, T_true, rgb = _home_scene(franka)
     depth0 = np.full((480, 640), 3.0, np.float32)
     tracker = ToolTracker("gripper", models, camera, T_true, depth0, PerceptionSettings(), 0.085)
     refiner = ArmSilhouetteRefiner(franka, "gripper", models, camera, q_true, 2, rgb, depth0)
@@ -130,23 +147,13 @@ def test_robust_arm_fit_is_not_dragged_by_a_band_of_robot_colour_beside_the_tool
     shadow) moves the contour that those lines find outwards: least squares follows it, the Huber
     fit (`robust_steps`) stays nearer the true joints (measured: 0.88 cm / 11.1 deg against
     0.28 cm / 4.3 deg)."""
-    camera = PinholeCamera.look_at(
-        640, 480, 50.0, np.array([1.5, 0.6, 0.9]), np.array([0.45, 0.0, 0.3])
-    )
-    models = articulated_models(franka, "gripper", levels=3)
-    q_true = franka.home_q.copy()
-    arm = ArmModel(franka, "gripper", models)
-    arm.set(q_true, 2)
-    T_true = arm.T_base_tcp()
+    camera, models, arm, q_true, T_true, rgb0 = _home_scene(franka)
     box = (0, 0, 640, 480)
     full = arm.mask(camera, box) > 0
     tool = arm.mask(camera, box, geoms=arm.tool_geoms) > 0
     band = cv2.dilate(tool.astype(np.uint8), np.ones((11, 11), np.uint8)) > 0
     band &= ~full
     band[:, : int(np.flatnonzero(tool.any(axis=0)).mean())] = False  # one side only
-    fine = arm.mask(camera, box, SUPERSAMPLE).astype(np.float32)
-    cover = cv2.resize(fine, (640, 480), interpolation=cv2.INTER_AREA)
-    rgb0 = np.repeat((40 + 180 * cover)[..., None], 3, axis=2).astype(np.uint8)
     rgb1 = rgb0.copy()
     rgb1[band] = 220
     depth0 = np.full((480, 640), 3.0, np.float32)
@@ -185,14 +192,7 @@ def test_frame0_arm_fit_says_when_it_falls_back_to_the_tools_silhouette(franka: 
 def test_arm_depth_fit_recovers_a_hidden_tools_approach_axis(franka: Embodiment) -> None:
     """The tool behind an occluder (its pixels 40 cm nearer) and the joints started where the TCP
     sits 4 cm up its approach axis: the links' depth brings the TCP back within 5 mm."""
-    camera = PinholeCamera.look_at(
-        320, 240, 50.0, np.array([1.5, 0.6, 0.9]), np.array([0.45, 0.0, 0.3])
-    )
-    models = articulated_models(franka, "gripper", levels=3)
-    q_true = franka.home_q.copy()
-    arm = ArmModel(franka, "gripper", models)
-    arm.set(q_true, 2)
-    T_true = arm.T_base_tcp()
+    camera, models, arm, q_true, T_true, _ = _home_scene(franka, 320, 240)
     ys, xs = np.mgrid[0:240, 0:320]
     uv = np.column_stack([xs.ravel(), ys.ravel()]).astype(np.float64)
     X, body, _ = arm.raycast(camera, uv)
