@@ -140,13 +140,49 @@ def test_arm_fit_recovers_the_tool_range_that_its_own_silhouette_leaves_loose(
     assert dp[0] < 0.3 and dr[0] < 1.0, (dp[0], dr[0])
 
 
+def test_arm_fit_finds_the_opening_between_the_model_levels(franka: Embodiment) -> None:
+    """The fingers drawn 3.1 mm narrower than the nearest model level (50.0 against 53.1 mm, the
+    2F-85 holding a 5 cm cube): with the opening fitted, the fit finds it within 1 mm; held at
+    the level, the fit rolls the gripper to narrow its silhouette instead (measured: 50.7 mm,
+    0.03 cm / 0.33 deg against 0.16 cm / 1.07 deg)."""
+    camera = PinholeCamera.look_at(640, 480, 50.0, np.array([1.5, 0.6, 0.9]), [0.45, 0.0, 0.3])
+    models = articulated_models(franka, "gripper", levels=9)
+    openings_m = np.array([float(m.aperture_m or 0.0) for m in models])
+    level_true = float(np.interp(0.050, openings_m, np.arange(9)))
+    assert 4 < level_true < 5
+    q_true = franka.home_q.copy()
+    arm = ArmModel(franka, "gripper", models)
+    arm.set(q_true, level_true)
+    T_true = arm.T_base_tcp()
+    fine = arm.mask(camera, (0, 0, 640, 480), SUPERSAMPLE).astype(np.float32)
+    cover = cv2.resize(fine, (640, 480), interpolation=cv2.INTER_AREA)
+    rgb = np.repeat((40 + 180 * cover)[..., None], 3, axis=2).astype(np.uint8)
+    depth0 = np.full((480, 640), 3.0, np.float32)
+    found = {}
+    for sd in (0.01, None):
+        tracker = ToolTracker(
+            "gripper", models, camera, T_true, depth0, PerceptionSettings(), openings_m[5]
+        )
+        options = ArmOptions(opening_sd_m=sd)
+        refiner = ArmSilhouetteRefiner(
+            franka, "gripper", models, camera, q_true, 5, rgb, depth0, options=options
+        )
+        refiner.filter.reset(q_true, position_rad=0.05, velocity_rad_s=0.1)
+        T = refiner.refine(tracker, rgb)
+        opening_m = float(np.interp(refiner.opening, np.arange(9), openings_m))
+        found[sd] = (opening_m, *(float(e[0]) for e in pose_errors(T[None], T_true[None])))
+    assert abs(found[0.01][0] - 0.050) < 0.001, found
+    assert found[0.01][2] < 0.5 * found[None][2], found  # rotation error (deg)
+
+
 def test_robust_arm_fit_is_not_dragged_by_a_band_of_robot_colour_beside_the_tool(
     franka: Embodiment,
 ) -> None:
     """A 5 px band of the arm's colour along one side of the gripper (a held object, a misread
     shadow) moves the contour that those lines find outwards: least squares follows it, the Huber
     fit (`robust_steps`) stays nearer the true joints (measured: 0.88 cm / 11.1 deg against
-    0.28 cm / 4.3 deg)."""
+    0.28 cm / 4.3 deg). The opening stays at the model level here (`opening_sd_m=None`): a free
+    opening would take up part of the band."""
     camera, models, arm, q_true, T_true, rgb0 = _home_scene(franka)
     box = (0, 0, 640, 480)
     full = arm.mask(camera, box) > 0
@@ -159,7 +195,7 @@ def test_robust_arm_fit_is_not_dragged_by_a_band_of_robot_colour_beside_the_tool
     depth0 = np.full((480, 640), 3.0, np.float32)
     errors = {}
     for knee in (None, 0.75):
-        options = ArmOptions(robust_steps=knee)
+        options = ArmOptions(robust_steps=knee, opening_sd_m=None)
         tracker = ToolTracker(
             "gripper", models, camera, T_true, depth0, PerceptionSettings(), 0.085
         )

@@ -82,12 +82,21 @@ class ArmModel:
         self.data = mujoco.MjData(robot)
         self.tcp_site = robot.site(arm.tcp_site).id
         self.level_qpos = [m.robot_qpos for m in tool_models]
+        openings_m = [float(m.aperture_m or 0.0) for m in tool_models]
+        self.level_spacing_m = (openings_m[-1] - openings_m[0]) / max(len(openings_m) - 1, 1)
+        """The effector's opening between neighbouring levels (m; 0 for a rigid tool)."""
         self._jacp = np.zeros((3, robot.nv))
         self._jacr = np.zeros((3, robot.nv))
 
-    def set(self, q: np.ndarray, level: int) -> None:
-        """Pose the model at arm joints `q` (rad) with the effector at `level`."""
-        self.data.qpos[:] = self.level_qpos[level]
+    def set(self, q: np.ndarray, level: float) -> None:
+        """Pose the model at arm joints `q` (rad) with the effector at `level`: a model level's
+        index, or a fraction between two levels (their joint positions interpolated)."""
+        i = min(int(level), len(self.level_qpos) - 1)
+        f = float(level) - i
+        qpos = self.level_qpos[i]
+        if f > 1e-9 and i + 1 < len(self.level_qpos):
+            qpos = (1.0 - f) * qpos + f * self.level_qpos[i + 1]
+        self.data.qpos[:] = qpos
         self.data.qpos[self.qadr] = q
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_comPos(self.model, self.data)
@@ -150,6 +159,23 @@ class ArmModel:
             J[rows] = jp[None] + np.cross(jr.T[None, :, :], d[:, None, :]).transpose(0, 2, 1)
         return J
 
+    def opening_jacobians(self, X: np.ndarray, body: np.ndarray, level: float) -> np.ndarray:
+        """(N, 3) m per level: how base-frame points X (N, 3) fixed on bodies `body` (N,) move as
+        the effector's level (a fractional model level, `set`) grows; zero off its moving parts.
+        Leaves the model posed as it was."""
+        top = len(self.level_qpos) - 1
+        if top == 0:
+            return np.zeros_like(X)
+        step = 0.05 if level + 0.05 <= top else -0.05
+        q = self.data.qpos[self.qadr].copy()
+        p, R = self.data.xpos[body].copy(), self.data.xmat[body].reshape(-1, 3, 3).copy()
+        self.set(q, level + step)
+        p2, R2 = self.data.xpos[body], self.data.xmat[body].reshape(-1, 3, 3)
+        local = np.einsum("nji,nj->ni", R, X - p)  # R^T (X - p): in the body's frame
+        moved = np.einsum("nij,nj->ni", R2, local) + p2
+        self.set(q, level)
+        return (moved - X) / step
+
 
 def huber_weights(residual: np.ndarray, knee: float) -> np.ndarray:
     """Iteratively reweighted least-squares weights (N,) of the Huber loss: 1 within `knee` of
@@ -183,7 +209,11 @@ class ArmOptions:
     the silhouette, where the tool passes in front of the arm's links or behind them (read in
     local histograms only; 0: none); `robust_steps`: the Huber knee of the contour offsets, in
     line steps (a line that finds the contour farther off, where the colours mislead it, pulls no
-    harder than one at the knee; None: least squares)."""
+    harder than one at the knee; None: least squares); `opening_sd_m`: the effector's opening is
+    fitted with the joints, between the model levels (11 mm apart on the 2F-85; fingers 3 mm
+    wider than they are roll the fit by 1 deg), against the last frame's opening with this
+    standard deviation per frame (m; None: at the model level whose silhouette best explains the
+    colour posterior, `SilhouetteRefiner.choose_level`)."""
 
     supersample: int = 4
     lines: SilhouetteOptions = SilhouetteOptions(steps_px=(4.0, 2.0, 1.0, 1.0), points=600)
@@ -198,6 +228,7 @@ class ArmOptions:
     local_reach_px: float = 4.0
     inner_points: int = 600
     robust_steps: float | None = 0.75
+    opening_sd_m: float | None = 0.01
 
 
 @dataclass
@@ -266,8 +297,10 @@ class ArmSilhouetteRefiner:
         """The last fit's information about the joints (rad^-2), before `line_info`."""
         self.seen = False
         """Whether the last fit had contour lines."""
-        self.levels: list[int] = []
-        """The effector level of every `refine` so far."""
+        self.levels: list[float] = []
+        """The fitted effector level (fractional, `ArmModel.set`) of every `refine` so far."""
+        self.opening = float(level)
+        """The last fit's effector level (fractional)."""
         self.arm.set(self.q, level)
         mask0 = self._full_mask()
         self.colours = ColourModel.from_mask(rgb0, mask0, self.band_px, o.colour_bins)
@@ -497,54 +530,77 @@ class ArmSilhouetteRefiner:
     def fit(
         self,
         q: np.ndarray,
-        level: int,
+        level: float,
         frame: ArmFrame,
         tracks_uv: np.ndarray,
         anchors_tcp: np.ndarray,
         q_prior: np.ndarray,
         prior_info: np.ndarray,
     ) -> np.ndarray:
-        """Gauss-Newton on the arm's joints (rad): contour lines read in `frame`, tool tracks
-        (M, 2 px) on their anchors (M, 3, TCP frame), weighed by `line_info` against the
-        prediction `q_prior` with information `prior_info` (n, n) rad^-2. Sets `info`, `seen`."""
+        """Gauss-Newton on the arm's joints (rad), and on the effector's opening from `level`
+        (fractional; also its prior) when `opening_sd_m` is set: contour lines read in
+        `frame`, tool tracks (M, 2 px) on their anchors (M, 3, TCP frame), weighed by `line_info`
+        against the prediction `q_prior` with information `prior_info` (n, n) rad^-2. Sets `info`
+        (the joints' information, the opening marginalised), `seen` and `opening` (level)."""
         o = self.options
         sig = o.lines.track_sigma_px * self.scale
         tcp_body = int(self.arm.model.site_bodyid[self.arm.tcp_site])
+        n = q.size
+        top = len(self.arm.level_qpos) - 1
+        free = o.opening_sd_m is not None and self.arm.level_spacing_m > 0
+        a = float(level)
+        P = np.zeros((n + 1, n + 1))
+        P[:n, :n] = prior_info
+        if free:  # the opening's prior, in levels^-2
+            P[n, n] = (self.arm.level_spacing_m / o.opening_sd_m) ** 2  # type: ignore[operator]
+        else:
+            P[n, n] = 1.0
+        x_prior = np.r_[q_prior, float(level)]
         self.seen = False
         for i, step in enumerate(self._steps()):
-            self.arm.set(q, level)
+            self.arm.set(q, a)
             lines = self._lines(frame, step)
             if lines is None:
                 break
             self.seen = True
             _, Jp = pixel_jacobian(self.camera, lines.X)
-            Jn = np.einsum(
+            J = np.zeros((lines.X.shape[0], n + 1))
+            J[:, :n] = np.einsum(
                 "ni,nij,njk->nk", lines.normals, Jp, self.arm.point_jacobians(lines.X, lines.body)
             )
+            if free:
+                dX = self.arm.opening_jacobians(lines.X, lines.body, a)
+                J[:, n] = np.einsum("ni,nij,nj->n", lines.normals, Jp, dX)
             r = lines.offset - self.bias_px[i]
             w = lines.weight
             if o.robust_steps is not None:
                 w = w * huber_weights(r, o.robust_steps * step)
-            A = (Jn * w[:, None]).T @ Jn
-            b = (Jn * w[:, None]).T @ r
+            A = (J * w[:, None]).T @ J
+            b = (J * w[:, None]).T @ r
             if anchors_tcp.shape[0]:
                 T = self.arm.T_base_tcp()
                 X = anchors_tcp @ T[:3, :3].T + T[:3, 3]
                 proj, Jt = pixel_jacobian(self.camera, X)
                 Jt = (Jt @ self.arm.point_jacobians(X, np.full(X.shape[0], tcp_body))).reshape(
-                    -1, q.size
+                    -1, n
                 )
                 e = tracks_uv - proj
                 hub = np.minimum(1.0, 2.0 * sig / np.maximum(np.linalg.norm(e, axis=1), 1e-9))
                 wt = o.track_weight * np.repeat(hub, 2) / sig**2
-                A += (Jt * wt[:, None]).T @ Jt
-                b += (Jt * wt[:, None]).T @ e.reshape(-1)
-            self.info = A
-            dq = np.linalg.solve(
-                o.line_info * A + prior_info, o.line_info * b + prior_info @ (q_prior - q)
+                A[:n, :n] += (Jt * wt[:, None]).T @ Jt
+                b[:n] += (Jt * wt[:, None]).T @ e.reshape(-1)
+            if not free:
+                A[n, :], A[:, n], b[n] = 0.0, 0.0, 0.0
+            # The joints' information with the opening marginalised out (Schur complement).
+            a_aa = A[n, n] + P[n, n] / o.line_info
+            self.info = A[:n, :n] - np.outer(A[:n, n], A[n, :n]) / a_aa
+            x = np.r_[q, a]
+            dx = np.linalg.solve(o.line_info * A + P, o.line_info * b + P @ (x_prior - x))
+            q = np.clip(
+                q + np.clip(dx[:n], -o.max_step_rad, o.max_step_rad), self.arm.lower, self.arm.upper
             )
-            dq = np.clip(dq, -o.max_step_rad, o.max_step_rad)
-            q = np.clip(q + dq, self.arm.lower, self.arm.upper)
+            a = float(np.clip(a + np.clip(dx[n], -0.5, 0.5), 0.0, top))
+        self.opening = a
         return q
 
     def smoothed_poses(self) -> np.ndarray:
@@ -560,31 +616,35 @@ class ArmSilhouetteRefiner:
 
     def refine(self, tracker: ToolTracker, rgb: np.ndarray) -> np.ndarray:
         """This frame's TCP pose (4x4, base frame) from the joint fit; sets the tracker's effector
-        level, and the colour model learns this frame's colours at the fitted pose."""
+        level (and opening) to the fit's, and the colour model learns this frame's colours at
+        the fitted pose."""
         q_pred, info_pred = self.filter.predict()
         q_pred = np.clip(q_pred, self.arm.lower, self.arm.upper)
-        self.arm.set(q_pred, tracker.level)
+        self.arm.set(q_pred, self.opening)
         frame = self.frame(rgb)
-        q = q_pred
-        for _ in range(2):
-            q = self.fit(
-                q,
-                tracker.level,
-                frame,
-                tracker.uv.astype(np.float64),
-                tracker.anchor,
-                q_pred,
-                info_pred,
-            )
-            self.arm.set(q, tracker.level)
-            if not SilhouetteRefiner.choose_level(tracker, self.arm.T_base_tcp(), frame.posterior):
-                break
-        self.arm.set(q, tracker.level)
+        uv = tracker.uv.astype(np.float64)
+        if self.options.opening_sd_m is not None:
+            q = self.fit(q_pred, self.opening, frame, uv, tracker.anchor, q_pred, info_pred)
+            tracker.level = int(round(self.opening))
+            if tracker.model.aperture_m is not None:
+                openings_m = [float(m.aperture_m or 0.0) for m in tracker.models]
+                tracker.opening_fit_m = float(
+                    np.interp(self.opening, np.arange(len(openings_m)), openings_m)
+                )
+        else:  # the level that best explains the posterior, one level a frame
+            q = q_pred
+            for _ in range(2):
+                q = self.fit(q, tracker.level, frame, uv, tracker.anchor, q_pred, info_pred)
+                self.arm.set(q, tracker.level)
+                T = self.arm.T_base_tcp()
+                if not SilhouetteRefiner.choose_level(tracker, T, frame.posterior):
+                    break
+        self.arm.set(q, self.opening)
         self.filter.update(q_pred, q, self.options.line_info * self.info if self.seen else None)
         if not self.seen:
             self.filter.v *= 0.7  # the motion must not run away unseen
             self.filter.record()
-        self.levels.append(tracker.level)
+        self.levels.append(self.opening)
         self.q = q
         self.learn(rgb)
         return self.arm.T_base_tcp()
