@@ -92,12 +92,12 @@ def test_frame0_only_pipeline_stays_within_bounds(franka: Embodiment, clip_dir: 
         result = perceive(bundle, franka, PerceptionSettings(frame0_refine=mode))
         errors[mode] = pose_errors(result.plan.tools[0].T_base_tcp, truth.T_base_tcp)
     dp, dr = errors["arm"]  # the default
-    # Measured: the arm fit 0.26 cm mean, 0.47 max, 1.02 deg (0.50, 0.90, 1.2 with least
-    # squares instead of the Huber loss; 0.75, 1.5, 2.7 also with one global colour model and no
-    # inner lines); the tool's own silhouette 1.6 cm, 5.3 max, 6.7 deg; the edge refinement
-    # 3.7 / 8.1 cm.
+    # Measured: the arm fit 0.29 cm mean, 0.50 max, 0.75 deg (0.26, 0.47, 1.02 with the opening
+    # at the model level; 0.50, 0.90, 1.2 also with least squares instead of the Huber loss;
+    # 0.75, 1.5, 2.7 also with one global colour model and no inner lines); the tool's own
+    # silhouette 1.6 cm, 5.3 max, 6.7 deg; the edge refinement 3.7 / 8.1 cm.
     assert dp.mean() < 0.4 and dp.max() < 0.75, (dp.mean(), dp.max())
-    assert dr.mean() < 1.5, dr.mean()
+    assert dr.mean() < 1.2, dr.mean()
     assert dp.mean() < 0.75 * errors["silhouette"][0].mean(), errors["silhouette"][0].mean()
 
 
