@@ -547,14 +547,12 @@ class ArmSilhouetteRefiner:
         tcp_body = int(self.arm.model.site_bodyid[self.arm.tcp_site])
         n = q.size
         top = len(self.arm.level_qpos) - 1
-        free = o.opening_sd_m is not None and self.arm.level_spacing_m > 0
+        sd_m = o.opening_sd_m if self.arm.level_spacing_m > 0 else None
+        free = sd_m is not None
         a = float(level)
         P = np.zeros((n + 1, n + 1))
         P[:n, :n] = prior_info
-        if free:  # the opening's prior, in levels^-2
-            P[n, n] = (self.arm.level_spacing_m / o.opening_sd_m) ** 2  # type: ignore[operator]
-        else:
-            P[n, n] = 1.0
+        P[n, n] = 1.0 if sd_m is None else (self.arm.level_spacing_m / sd_m) ** 2  # levels^-2
         x_prior = np.r_[q_prior, float(level)]
         self.seen = False
         for i, step in enumerate(self._steps()):
