@@ -45,8 +45,8 @@ def _joints_at(franka: Embodiment, T_base_tcp: np.ndarray, q_start: np.ndarray) 
 
 
 class _HomeScene(NamedTuple):
-    """The Franka at `home_q` (effector level 2 of 3) seen by a camera, drawn as a clean
-    grey-on-dark silhouette `rgb`."""
+    """The Franka at `home_q` (the effector at a level, by default 2 of 3) seen by a camera,
+    drawn as a clean grey-on-dark silhouette `rgb`."""
 
     camera: PinholeCamera
     models: list[ToolModel]
@@ -56,14 +56,16 @@ class _HomeScene(NamedTuple):
     rgb: np.ndarray
 
 
-def _home_scene(franka: Embodiment, width: int = 640, height: int = 480) -> _HomeScene:
+def _home_scene(
+    franka: Embodiment, width: int = 640, height: int = 480, levels: int = 3, level: float = 2.0
+) -> _HomeScene:
     camera = PinholeCamera.look_at(
         width, height, 50.0, np.array([1.5, 0.6, 0.9]), np.array([0.45, 0.0, 0.3])
     )
-    models = articulated_models(franka, "gripper", levels=3)
+    models = articulated_models(franka, "gripper", levels=levels)
     q_true = franka.home_q.copy()
     arm = ArmModel(franka, "gripper", models)
-    arm.set(q_true, 2)
+    arm.set(q_true, level)
     fine = arm.mask(camera, (0, 0, width, height), SUPERSAMPLE).astype(np.float32)
     cover = cv2.resize(fine, (width, height), interpolation=cv2.INTER_AREA)
     rgb = np.repeat((40 + 180 * cover)[..., None], 3, axis=2).astype(np.uint8)
@@ -145,18 +147,10 @@ def test_arm_fit_finds_the_opening_between_the_model_levels(franka: Embodiment) 
     2F-85 holding a 5 cm cube): with the opening fitted, the fit finds it within 1 mm; held at
     the level, the fit rolls the gripper to narrow its silhouette instead (measured: 50.7 mm,
     0.03 cm / 0.33 deg against 0.16 cm / 1.07 deg)."""
-    camera = PinholeCamera.look_at(640, 480, 50.0, np.array([1.5, 0.6, 0.9]), [0.45, 0.0, 0.3])
-    models = articulated_models(franka, "gripper", levels=9)
-    openings_m = np.array([float(m.aperture_m or 0.0) for m in models])
+    openings_m = np.linspace(0.0, franka.gripper_stroke_m("gripper") or 0.0, 9)
     level_true = float(np.interp(0.050, openings_m, np.arange(9)))
     assert 4 < level_true < 5
-    q_true = franka.home_q.copy()
-    arm = ArmModel(franka, "gripper", models)
-    arm.set(q_true, level_true)
-    T_true = arm.T_base_tcp()
-    fine = arm.mask(camera, (0, 0, 640, 480), SUPERSAMPLE).astype(np.float32)
-    cover = cv2.resize(fine, (640, 480), interpolation=cv2.INTER_AREA)
-    rgb = np.repeat((40 + 180 * cover)[..., None], 3, axis=2).astype(np.uint8)
+    camera, models, _, q_true, T_true, rgb = _home_scene(franka, levels=9, level=level_true)
     depth0 = np.full((480, 640), 3.0, np.float32)
     found = {}
     for sd in (0.01, None):

@@ -82,9 +82,10 @@ class ArmModel:
         self.data = mujoco.MjData(robot)
         self.tcp_site = robot.site(arm.tcp_site).id
         self.level_qpos = [m.robot_qpos for m in tool_models]
-        openings_m = [float(m.aperture_m or 0.0) for m in tool_models]
-        self.level_spacing_m = (openings_m[-1] - openings_m[0]) / max(len(openings_m) - 1, 1)
-        """The effector's opening between neighbouring levels (m; 0 for a rigid tool)."""
+        self.level_opening_m = np.array([float(m.aperture_m or 0.0) for m in tool_models])
+        """Each level's effector opening (m; 0 for a rigid tool)."""
+        self.level_spacing_m = float(np.ptp(self.level_opening_m)) / max(len(tool_models) - 1, 1)
+        """The opening between neighbouring levels (m; 0 for a rigid tool)."""
         self._jacp = np.zeros((3, robot.nv))
         self._jacr = np.zeros((3, robot.nv))
 
@@ -548,7 +549,6 @@ class ArmSilhouetteRefiner:
         n = q.size
         top = len(self.arm.level_qpos) - 1
         sd_m = o.opening_sd_m if self.arm.level_spacing_m > 0 else None
-        free = sd_m is not None
         a = float(level)
         P = np.zeros((n + 1, n + 1))
         P[:n, :n] = prior_info
@@ -566,7 +566,7 @@ class ArmSilhouetteRefiner:
             J[:, :n] = np.einsum(
                 "ni,nij,njk->nk", lines.normals, Jp, self.arm.point_jacobians(lines.X, lines.body)
             )
-            if free:
+            if sd_m is not None:  # the opening's column (zero when it is held)
                 dX = self.arm.opening_jacobians(lines.X, lines.body, a)
                 J[:, n] = np.einsum("ni,nij,nj->n", lines.normals, Jp, dX)
             r = lines.offset - self.bias_px[i]
@@ -587,8 +587,6 @@ class ArmSilhouetteRefiner:
                 wt = o.track_weight * np.repeat(hub, 2) / sig**2
                 A[:n, :n] += (Jt * wt[:, None]).T @ Jt
                 b[:n] += (Jt * wt[:, None]).T @ e.reshape(-1)
-            if not free:
-                A[n, :], A[:, n], b[n] = 0.0, 0.0, 0.0
             # The joints' information with the opening marginalised out (Schur complement).
             a_aa = A[n, n] + P[n, n] / o.line_info
             self.info = A[:n, :n] - np.outer(A[:n, n], A[n, :n]) / a_aa
@@ -624,10 +622,10 @@ class ArmSilhouetteRefiner:
         if self.options.opening_sd_m is not None:
             q = self.fit(q_pred, self.opening, frame, uv, tracker.anchor, q_pred, info_pred)
             tracker.level = int(round(self.opening))
-            if tracker.model.aperture_m is not None:
-                openings_m = [float(m.aperture_m or 0.0) for m in tracker.models]
+            if self.arm.level_spacing_m > 0:
+                levels = np.arange(self.arm.level_opening_m.size)
                 tracker.opening_fit_m = float(
-                    np.interp(self.opening, np.arange(len(openings_m)), openings_m)
+                    np.interp(self.opening, levels, self.arm.level_opening_m)
                 )
         else:  # the level that best explains the posterior, one level a frame
             q = q_pred
