@@ -20,11 +20,11 @@ from pathlib import Path
 import numpy as np
 
 from tcidm_core.bench_perception import SCENARIOS, pose_errors
-from tcidm_core.perception.arm_silhouette import ArmSilhouetteRefiner
 from tcidm_core.perception.bundle import load_bundle
 from tcidm_core.perception.settings import PerceptionSettings
-from tcidm_core.perception.tool_model import articulated_models
-from tcidm_core.perception.tracker import ToolTracker
+from tcidm_core.perception.solve.arm_silhouette import ArmSilhouetteRefiner
+from tcidm_core.perception.solve.tool_model import articulated_models
+from tcidm_core.perception.tracking.tracker import ToolTracker
 from tcidm_core.registry import load_registry
 from tcidm_core.render import GroundTruth, RenderOptions, render_bundle
 from tcidm_core.render.ground_truth import FILENAME as GT_FILENAME

@@ -83,7 +83,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     q0 = embodiment.check_q(json.loads(args.q0), "--q0") if args.q0 else None
     out = Path(args.out)
     with staged_output(out) as stage:
-        from tcidm_core.perception.hand_pipeline import is_hand_bundle, run_hand_bundle
+        from tcidm_core.perception.hands.pipeline import is_hand_bundle, run_hand_bundle
 
         if is_bundle(source) and is_hand_bundle(source):
             joint_plan, perception = run_hand_bundle(source, embodiment, stage)

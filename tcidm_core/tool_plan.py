@@ -1,7 +1,8 @@
 """`ToolPlan`: the embodiment-agnostic output of perception (DESIGN.md §1, §3).
 
 For each tool seen in the plan video: a timed TCP trajectory `T_base_tcp` (N x 4 x 4, metres, base
-frame), per-frame validity and rigid-fit residual (metres), and an effector state.
+frame), per-frame validity and rigid-fit residual (metres), how each frame's pose was obtained
+(`status`), and an effector state.
 """
 
 from __future__ import annotations
@@ -17,6 +18,13 @@ from tcidm_core.effector import EffectorState, NoEffector, effector_from_json
 from tcidm_core.errors import MissingFileError, PlanFormatError, ShapeError, UnknownToolError
 from tcidm_core.validate import as_array, check_poses, check_times
 
+FRAME_STATUSES = ("measured", "reacquired", "extrapolated", "held")
+"""How a frame's pose was obtained: `measured` from this frame's image (and depth);
+`reacquired` measured again after frames that were not, by a search from the model;
+`extrapolated` predicted by the motion model while the tool was not seen; `held` the last pose
+kept. `valid` is True exactly for `measured` and `reacquired` frames."""
+MEASURED_STATUSES = ("measured", "reacquired")
+
 
 @dataclass(frozen=True)
 class ToolTrack:
@@ -27,6 +35,8 @@ class ToolTrack:
     valid: np.ndarray
     residual_m: np.ndarray
     effector: EffectorState = field(default_factory=NoEffector)
+    status: tuple[str, ...] | None = None
+    """Per frame, one of `FRAME_STATUSES` (None: `measured` where valid, else `held`)."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
@@ -39,8 +49,25 @@ class ToolTrack:
             raise ShapeError(f"tool {self.name!r} valid: expected {n} booleans, got {valid.shape}")
         residual = as_array(self.residual_m, (n,), f"tool {self.name!r} residual_m")
         self.effector.check_length(n, self.name)
+        valid = valid.astype(bool)
+        if self.status is None:
+            status = tuple("measured" if v else "held" for v in valid)
+        else:
+            status = tuple(self.status)
+            bad = sorted({s for s in status if s not in FRAME_STATUSES}, key=str)
+            if len(status) != n or bad:
+                raise PlanFormatError(
+                    f"tool {self.name!r} status: expected {n} of {list(FRAME_STATUSES)}, got "
+                    f"{len(status)} values" + (f" with {bad}" if bad else "")
+                )
+            if any((s in MEASURED_STATUSES) != v for s, v in zip(status, valid)):
+                raise PlanFormatError(
+                    f"tool {self.name!r}: valid must be true exactly where status is one of "
+                    f"{list(MEASURED_STATUSES)}"
+                )
+        object.__setattr__(self, "status", status)
         object.__setattr__(self, "T_base_tcp", T)
-        object.__setattr__(self, "valid", valid.astype(bool))
+        object.__setattr__(self, "valid", valid)
         object.__setattr__(self, "residual_m", residual)
 
 
@@ -119,6 +146,7 @@ class ToolPlan:
                     "T_base_tcp": t.T_base_tcp.tolist(),
                     "valid": t.valid.tolist(),
                     "residual_m": t.residual_m.tolist(),
+                    "status": list(t.status or ()),
                     "effector": t.effector.to_json(),
                 }
                 for t in self.tools
@@ -150,6 +178,13 @@ class ToolPlan:
             if need:
                 raise PlanFormatError(f"tool plan: tools[{i}] lacks keys {need}")
             name = t["name"]
+            status = t.get("status")
+            if status is not None and not (
+                isinstance(status, list) and all(isinstance(v, str) for v in status)
+            ):
+                raise PlanFormatError(
+                    f"tool plan: tools[{i}].status must be a list of {list(FRAME_STATUSES)}"
+                )
             tracks.append(
                 ToolTrack(
                     name=name,
@@ -157,6 +192,7 @@ class ToolPlan:
                     valid=np.asarray(t["valid"], dtype=bool),
                     residual_m=t["residual_m"],
                     effector=effector_from_json(t.get("effector", {"type": "none"}), name),
+                    status=None if status is None else tuple(status),
                 )
             )
         return cls(fps=obj["fps"], times=obj["times"], tools=tuple(tracks))

@@ -16,14 +16,14 @@ import pytest
 from tcidm_core.bench_perception import pose_errors
 from tcidm_core.camera import PinholeCamera
 from tcidm_core.embodiment import Embodiment
-from tcidm_core.perception.arm_depth import ArmDepthFit
-from tcidm_core.perception.arm_silhouette import ArmModel, ArmOptions, ArmSilhouetteRefiner
 from tcidm_core.perception.bundle import load_bundle
 from tcidm_core.perception.pipeline import perceive
 from tcidm_core.perception.settings import PerceptionSettings
-from tcidm_core.perception.silhouette import SUPERSAMPLE, contour_points
-from tcidm_core.perception.tool_model import ToolModel, articulated_models
-from tcidm_core.perception.tracker import ToolTracker
+from tcidm_core.perception.solve.arm_depth import ArmDepthFit
+from tcidm_core.perception.solve.arm_silhouette import ArmModel, ArmOptions, ArmSilhouetteRefiner
+from tcidm_core.perception.solve.silhouette import SUPERSAMPLE, contour_points
+from tcidm_core.perception.solve.tool_model import ToolModel, articulated_models
+from tcidm_core.perception.tracking.tracker import ToolTracker
 from tcidm_core.registry import load_registry
 from tcidm_core.render import RenderOptions, render_bundle
 from tcidm_core.tool_plan import ToolPlan, ToolTrack

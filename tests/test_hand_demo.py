@@ -10,7 +10,7 @@ import pytest
 from tcidm_core.demos.hand_tasks import render_hand_bundle, run_hand_task
 from tcidm_core.errors import ConfigError
 from tcidm_core.hands import human
-from tcidm_core.perception.hand_track import skin_mask
+from tcidm_core.perception.tracking.hand_track import skin_mask
 from tcidm_core.registry import load_registry
 
 
@@ -31,7 +31,7 @@ def test_frame0_wrist_pose_comes_from_the_landmarks_and_depth_not_from_meta(
     from tcidm_core.bench_perception import pose_errors
     from tcidm_core.camera import PinholeCamera
     from tcidm_core.errors import ToolNotVisibleError
-    from tcidm_core.perception.hand_pipeline import tcp0_from_landmarks
+    from tcidm_core.perception.hands.pipeline import tcp0_from_landmarks
 
     bundle = render_hand_bundle("ball", tmp_path / "b", 320, 240)
     meta = json.loads((bundle / "meta.json").read_text())

@@ -134,7 +134,7 @@ def test_mediapipe_finds_the_rendered_hand_and_the_robot_hand_closes_when_it_clo
     if not hand_landmarker.default_task_path().is_file():
         pytest.skip("no hand landmarker .task file (run ./run setup-hand)")
     from tcidm_core.demos.hand_tasks import render_hand_bundle
-    from tcidm_core.perception.hand_pipeline import perceive_hand
+    from tcidm_core.perception.hands.pipeline import perceive_hand
     from tcidm_core.registry import load_registry
 
     bundle = render_hand_bundle("cloth", tmp_path / "b", 320, 240)

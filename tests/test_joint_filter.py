@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tcidm_core.perception.joint_filter import JointFilter
+from tcidm_core.perception.solve.joint_filter import JointFilter
 
 
 def _run(noise_rad: np.ndarray, info: np.ndarray | None, frames: int = 120):

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from tcidm_core.perception.colour_model import ColourModel
-from tcidm_core.perception.local_colours import LocalColours, bilinear_corners
+from tcidm_core.perception.solve.colour_model import ColourModel
+from tcidm_core.perception.solve.local_colours import LocalColours, bilinear_corners
 
 BINS = 16
 GREY, BLUE, WHITE = (60, 60, 60), (20, 30, 120), (230, 230, 230)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from tcidm_core.perception.rigid import (
+from tcidm_core.perception.solve.rigid import (
     apply,
     fit_scale_shift,
     kabsch,
@@ -77,7 +77,7 @@ def test_scale_shift_fit_recovers_the_affine_map_despite_outliers() -> None:
 
 def test_relative_camera_poses_are_scaled_and_aligned_to_the_known_first_pose() -> None:
     from tcidm_core.camera import PinholeCamera
-    from tcidm_core.perception.depth import as_seen_by_first_camera
+    from tcidm_core.perception.depth.alignment import as_seen_by_first_camera
     from tcidm_core.perception.pipeline import moving_cameras
 
     rng = np.random.default_rng(5)

@@ -28,7 +28,7 @@ from tcidm_core.errors import ConfigError
 from tcidm_core.hands import human
 from tcidm_core.hands.human_mjcf import human_hand_spec, keypoint_sites, set_pose
 from tcidm_core.motion import Keyframe, sample_keyframes
-from tcidm_core.perception.hand_pipeline import perceive_hand
+from tcidm_core.perception.hands.pipeline import perceive_hand
 from tcidm_core.sim.replay import replay
 from tcidm_core.sim.scene import compose_scene
 from tcidm_core.tool_plan import ToolPlan

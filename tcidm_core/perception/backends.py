@@ -19,7 +19,7 @@ import numpy as np
 
 from tcidm_core.errors import ConfigError
 from tcidm_core.perception.bundle import PlanBundle
-from tcidm_core.perception.point_tracks import BackendPointTracks
+from tcidm_core.perception.tracking.point_tracks import BackendPointTracks
 from tcidm_core.registry import ComponentEntry
 
 EMBEDDED = {"mask": "projected", "depth": "bundle", "tracker": "lk"}

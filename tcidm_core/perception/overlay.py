@@ -13,19 +13,27 @@ from tcidm_core.perception.pipeline import PerceptionResult
 
 AXIS_M = 0.05
 AXIS_BGR = ((0, 0, 255), (0, 255, 0), (255, 0, 0))  # x red, y green, z blue
+STATUS_BGR = {"reacquired": (255, 0, 255), "extrapolated": (0, 165, 255), "held": (128, 128, 128)}
+"""Frames not measured draw the TCP axes in one colour: reacquired magenta, extrapolated
+orange, held grey (and name it beside the frame number)."""
 
 
 def write_overlay(
     path: Path, frames: np.ndarray, camera: PinholeCamera, result: PerceptionResult
 ) -> Path:
-    """Draw every tool's tracks (yellow) and TCP axes on each frame; invalid frames in grey."""
+    """Draw every tool's tracks (yellow) and TCP axes on each frame; frames whose pose was not
+    measured in one colour by status (`STATUS_BGR`)."""
     n, h, w = frames.shape[:3]
     writer = cv2.VideoWriter(str(path), cv2.VideoWriter.fourcc(*"mp4v"), result.plan.fps, (w, h))
     if not writer.isOpened():
         raise TcidmError(f"cannot open {path} for writing")
     for t in range(n):
         img = cv2.cvtColor(frames[t], cv2.COLOR_RGB2BGR)
+        label = f"frame {t}"
         for track in result.plan.tools:
+            state = (track.status or ())[t] if track.status else "measured"
+            if state != "measured":
+                label += f"  {track.name}: {state}"
             for u, v in result.traces[track.name].tracks_uv[t]:
                 cv2.circle(img, (int(round(u)), int(round(v))), 2, (0, 255, 255), -1)
             T = track.T_base_tcp[t]
@@ -34,9 +42,9 @@ def write_overlay(
             if np.all(z > 0):
                 o = tuple(int(c) for c in np.round(uv[0]))
                 for k in range(3):
-                    colour = AXIS_BGR[k] if track.valid[t] else (128, 128, 128)
+                    colour = STATUS_BGR.get(state, AXIS_BGR[k])
                     cv2.line(img, o, tuple(int(c) for c in np.round(uv[k + 1])), colour, 2)
-        cv2.putText(img, f"frame {t}", (8, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1)
+        cv2.putText(img, label, (8, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1)
         writer.write(img)
     writer.release()
     return path

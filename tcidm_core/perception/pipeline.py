@@ -24,26 +24,31 @@ from tcidm_core.effector import NoEffector
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.errors import JointMismatchError
 from tcidm_core.heads.aperture import estimate_aperture
-from tcidm_core.perception.arm_depth import ArmDepthFit
-from tcidm_core.perception.arm_silhouette import ArmSilhouetteRefiner
 from tcidm_core.perception.backends import apply_depth_backend, frame0_mask, point_tracker
 from tcidm_core.perception.bundle import PlanBundle
-from tcidm_core.perception.depth import DepthSource, as_seen_by_first_camera, moving_cameras
-from tcidm_core.perception.imaging import sample_at, to_gray
-from tcidm_core.perception.rigid import (
-    apply,
-    kabsch,
-    rigid_top_k,
+from tcidm_core.perception.depth.alignment import (
+    DepthSource,
+    as_seen_by_first_camera,
+    moving_cameras,
 )
+from tcidm_core.perception.depth.imaging import sample_at, to_gray
 from tcidm_core.perception.settings import (
     DEPTH_MODES,
     SOLVERS,
     PerceptionSettings,
     perception_settings,
 )
-from tcidm_core.perception.silhouette import SilhouetteRefiner
-from tcidm_core.perception.tool_model import ToolModel, articulated_models
-from tcidm_core.perception.tracker import ToolTrace, ToolTracker, refine_multistart
+from tcidm_core.perception.solve.arm_depth import ArmDepthFit
+from tcidm_core.perception.solve.arm_silhouette import ArmSilhouetteRefiner
+from tcidm_core.perception.solve.depth_term import DepthMeasurement
+from tcidm_core.perception.solve.rigid import (
+    apply,
+    kabsch,
+    rigid_top_k,
+)
+from tcidm_core.perception.solve.silhouette import SilhouetteRefiner
+from tcidm_core.perception.solve.tool_model import ToolModel, articulated_models
+from tcidm_core.perception.tracking.tracker import ToolTrace, ToolTracker, refine_multistart
 from tcidm_core.registry import ComponentEntry
 from tcidm_core.tool_plan import ToolPlan, ToolTrack
 
@@ -71,8 +76,13 @@ class PerceptionResult:
         tools = {}
         for t in self.plan.tools:
             trace = self.traces[t.name]
+            statuses = t.status or ()
             tools[t.name] = {
                 "valid_frames": int(t.valid.sum()),
+                **{
+                    f"{kind}_frames": [k for k, v in enumerate(statuses) if v == kind]
+                    for kind in ("held", "extrapolated", "reacquired")
+                },
                 "residual_mm_mean": float(np.nanmean(t.residual_m) * 1e3),
                 "tracked_points_mean": float(np.mean(trace.n_tracks)),
                 "inliers_mean": float(np.mean(trace.n_inliers)),
@@ -166,6 +176,7 @@ def perceive(
     n = bundle.n_frames
     out_T = {tool: np.empty((n, 4, 4)) for tool in trackers}
     valid = {tool: np.zeros(n, dtype=bool) for tool in trackers}
+    status = {tool: ["measured"] * n for tool in trackers}
     residual = {tool: np.zeros(n) for tool in trackers}
     gray0 = to_gray(bundle.frames[0])
     prev = gray0
@@ -173,7 +184,8 @@ def perceive(
     arms: dict[str, ArmSilhouetteRefiner] = {}
     arm_frames: dict[str, list[int]] = {}
     warnings: list[str] = []
-    if settings.refine and settings.frame0_refine == "arm" and not depth_src.per_frame:
+    use_arm = not depth_src.per_frame or settings.arm_fusion
+    if settings.refine and settings.frame0_refine == "arm" and use_arm:
         if bundle.q0 is None or cameras is not None:
             why = "no q0 in meta.json" if bundle.q0 is None else "the camera moves"
             warnings.append(
@@ -194,7 +206,7 @@ def perceive(
                     dt_s=1.0 / bundle.fps,
                 )
     arm_fits: dict[str, ArmDepthFit] = {}
-    if settings.refine and settings.arm_depth and depth_src.per_frame:
+    if settings.refine and settings.arm_depth and depth_src.per_frame and not arms:
         if bundle.q0 is not None and cameras is None:
             for tool, tr in trackers.items():
                 arm_fits[tool] = ArmDepthFit(
@@ -207,7 +219,11 @@ def perceive(
         for tr in trackers.values():
             x0, y0, x1, y1 = tr.roi(margin=40 * tr.scale)
             moving[y0:y1, x0:x1] = True
-        depth, fit = depth_src.metric(t, gray, gray0, moving)
+        focus = np.mean([tr.T[:3, 3] for tr in trackers.values()], axis=0)
+        depth, fit = depth_src.metric(t, gray, gray0, moving, camera.project(focus[None])[0][0])
+        measurement = (
+            DepthMeasurement(depth, depth_src.sigma_rel) if depth is not None and t > 0 else None
+        )
         if cameras is not None:
             for tr in trackers.values():
                 tr.camera = cameras[t]
@@ -227,15 +243,18 @@ def perceive(
                 tr.apply_tracks(*external.step(t, tr.uv))
             tr.trace.n_tracks.append(tr.uv.shape[0])
             if settings.solver == "robust":
-                T, res, n_inl, ok = tr.solve(depth)
-                if settings.refine and depth is not None:
+                # With the arm fit, tracks are lifted on the fitted model, not on the depth
+                # (whose correlated error would bend their anchors and so the fit).
+                T, res, n_inl, ok = tr.solve(None if tool in arms else depth)
+                if settings.refine and tool in arms:
+                    T = arms[tool].refine(tr, bundle.frames[t], measurement)
+                    arm_frames.setdefault(tool, []).append(t)
+                    status[tool][t] = arms[tool].status
+                    ok = arms[tool].status != "extrapolated"
+                elif settings.refine and depth is not None:
                     T, ok, res = _refine_with_depth(
                         tr, T if ok else None, depth, settings, arm_fits.get(tool)
                     )
-                elif settings.refine and tool in arms:
-                    T = arms[tool].refine(tr, bundle.frames[t])
-                    arm_frames.setdefault(tool, []).append(t)
-                    ok = arms[tool].seen  # valid: the arm's contour placed it
                 elif settings.refine and settings.frame0_refine != "edges":
                     if tool not in silhouettes:
                         silhouettes[tool] = SilhouetteRefiner(tr, bundle.frames[0])
@@ -248,10 +267,12 @@ def perceive(
                 tr.T_prev, tr.T = tr.T, T
                 tr.unconfirmed = 0 if ok else tr.unconfirmed + 1
             out_T[tool][t], valid[tool][t], residual[tool][t] = tr.T, ok, res
+            if not ok and status[tool][t] == "measured":
+                status[tool][t] = "held"
             tr.trace.n_inliers.append(n_inl)
             tr.aperture_m.append(tr.opening_m)
             tr.trace.tracks_uv.append(tr.uv.copy())
-            tr.reseed(gray, tr.T, depth)
+            tr.reseed(gray, tr.T, None if tool in arms else depth)
         prev = gray
         if progress is not None:
             progress(1)
@@ -262,16 +283,19 @@ def perceive(
     tracks = []
     heads: dict[str, dict[str, Any]] = {}
     for tool in trackers:
-        bad = int((~valid[tool]).sum())
-        if bad:
-            warnings.append(f"tool {tool!r}: {bad} of {n} frames without a valid pose (held)")
+        for kind in ("held", "extrapolated", "reacquired"):
+            frames = [k for k, v in enumerate(status[tool]) if v == kind]
+            if frames:
+                warnings.append(f"tool {tool!r}: {len(frames)} of {n} frames {kind}: {frames}")
         residual_m = np.nan_to_num(residual[tool], nan=0.0)
         T_seen = out_T[tool] if cameras is None else as_seen_by_first_camera(cameras, out_T[tool])
         effector, heads[tool], head_warnings = _effector(
             bundle, embodiment, tool, T_seen, trackers[tool].aperture_m, depth_src.per_frame
         )
         warnings += head_warnings
-        tracks.append(ToolTrack(tool, out_T[tool], valid[tool], residual_m, effector))
+        tracks.append(
+            ToolTrack(tool, out_T[tool], valid[tool], residual_m, effector, tuple(status[tool]))
+        )
     plan = ToolPlan(fps=bundle.fps, times=bundle.times, tools=tuple(tracks))
     traces = {t: tr.trace for t, tr in trackers.items()}
     return PerceptionResult(plan, traces, ms, warnings, heads)

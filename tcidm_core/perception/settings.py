@@ -59,6 +59,11 @@ class PerceptionSettings:
     mostly hidden), fit the whole arm's joints to the depth and take the tool's pose from them
     when the depth confirms the arm (`arm_depth_support`)."""
     arm_depth_support: float = 0.7
+    arm_fusion: bool = True
+    """With per-frame depth, `q0` and a static camera: the arm's joint fit (`frame0_refine =
+    "arm"`) gives every frame's pose, the depth entering it as a noisy measurement of the arm's
+    surface with the error level measured on the background (False: the tool's own depth
+    refinement, gated on the depth's support, with `arm_depth` while its tracks are lost)."""
     frame0_refine: str = "arm"
     """Model refinement without per-frame depth: arm (the silhouette of the whole arm fitted in
     joint space from `q0`; silhouette when the bundle has no `q0`), silhouette (the tool's own,

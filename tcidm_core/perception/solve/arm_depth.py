@@ -18,9 +18,9 @@ import numpy as np
 
 from tcidm_core.camera import PinholeCamera
 from tcidm_core.embodiment import Embodiment
-from tcidm_core.perception.arm_silhouette import ArmModel
-from tcidm_core.perception.imaging import erode
-from tcidm_core.perception.tool_model import ToolModel
+from tcidm_core.perception.depth.imaging import erode
+from tcidm_core.perception.solve.arm_silhouette import ArmModel
+from tcidm_core.perception.solve.tool_model import ToolModel
 
 
 class ArmDepthFit:

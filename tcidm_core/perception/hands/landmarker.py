@@ -145,5 +145,5 @@ class HandLandmarker:
         self._landmarker.close()
 
 
-if __name__ == "__main__":  # `python -m tcidm_core.perception.hand_landmarker [OUT]`
+if __name__ == "__main__":  # `python -m tcidm_core.perception.hands.landmarker [OUT]`
     print(build_task_file(Path(sys.argv[1]) if len(sys.argv) > 1 else None))

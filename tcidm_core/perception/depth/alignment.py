@@ -8,11 +8,11 @@ import numpy as np
 from tcidm_core.camera import PinholeCamera
 from tcidm_core.errors import ConfigError
 from tcidm_core.perception.bundle import PlanBundle
-from tcidm_core.perception.imaging import sample_at
-from tcidm_core.perception.rigid import (
+from tcidm_core.perception.depth.imaging import sample_at
+from tcidm_core.perception.settings import PerceptionSettings
+from tcidm_core.perception.solve.rigid import (
     fit_scale_shift,
 )
-from tcidm_core.perception.settings import PerceptionSettings
 
 
 def moving_cameras(
@@ -43,6 +43,8 @@ class DepthSource:
         self.bundle = bundle
         self.settings = settings
         self.frame0_fit: tuple[float, float] | None = None
+        self.sigma_rel = 0.0
+        """The last `metric` depth's relative error (1 sigma) on the static background."""
         mode = settings.depth_mode
         if mode == "auto":
             mode = "per_frame" if bundle.relative_depth is not None else "frame0"
@@ -66,29 +68,46 @@ class DepthSource:
         return fit_scale_shift(rel0[d0 > 0], d0[d0 > 0])[0]
 
     def metric(
-        self, t: int, gray_t: np.ndarray, gray_0: np.ndarray, moving: np.ndarray
+        self,
+        t: int,
+        gray_t: np.ndarray,
+        gray_0: np.ndarray,
+        moving: np.ndarray,
+        focus_uv: np.ndarray | None = None,
     ) -> tuple[np.ndarray | None, tuple[float, float]]:
-        """Metric depth of frame t (H, W) or None; static background pixels fix scale/shift."""
+        """Metric depth of frame t (H, W) or None; static background pixels fix scale/shift.
+
+        With `focus_uv` (px), the scale/shift are re-fitted on the background within a fifth of
+        the image width of it (a video-depth model's error is smooth: locally it is mostly an
+        affine error, which this removes). Sets `sigma_rel`: the aligned depth's relative error
+        (1 sigma, robust) on the background it was fitted on."""
+        self.sigma_rel = 0.0
         if t == 0:
             return self.bundle.depth0_m, (1.0, 0.0)
         if not self.per_frame:
             return None, (np.nan, np.nan)
         assert self.bundle.relative_depth is not None
         rel = self.bundle.relative_depth[t]
-        if self.settings.depth_fit == "frame0" and self.frame0_fit is not None:
-            s, d = self.frame0_fit
-            return self._apply(rel, s, d), (s, d)
         uv = self.sample_uv
         d0 = sample_at(self.bundle.depth0_m, uv)
-        still = np.abs(sample_at(gray_t, uv).astype(int) - sample_at(gray_0, uv).astype(int)) < 4
-        keep = (d0 > 0) & ~sample_at(moving, uv) & still
         if self.settings.depth_fit == "frame0":
-            keep = (d0 > 0) & ~sample_at(moving, uv)
-            rel0 = sample_at(self.bundle.relative_depth[0], uv)
-            self.frame0_fit = self._fit(rel0[keep], d0[keep])
+            if self.frame0_fit is None:
+                keep = (d0 > 0) & ~sample_at(moving, uv)
+                rel0 = sample_at(self.bundle.relative_depth[0], uv)
+                self.frame0_fit = self._fit(rel0[keep], d0[keep])
             s, d = self.frame0_fit
             return self._apply(rel, s, d), (s, d)
-        s, d = self._fit(sample_at(rel, uv)[keep], d0[keep])
+        still = np.abs(sample_at(gray_t, uv).astype(int) - sample_at(gray_0, uv).astype(int)) < 4
+        rel_t = sample_at(rel, uv)
+        keep = (d0 > 0) & ~sample_at(moving, uv) & still & np.isfinite(rel_t)
+        if focus_uv is not None:
+            near = np.linalg.norm(uv - np.asarray(focus_uv, float), axis=1) < 0.2 * moving.shape[1]
+            if np.count_nonzero(keep & near) >= 100:
+                keep &= near
+        s, d = self._fit(rel_t[keep], d0[keep])
+        z = self._apply(rel_t[keep], s, d).astype(np.float64)
+        e = (z - d0[keep]) / d0[keep]
+        self.sigma_rel = float(1.4826 * np.median(np.abs(e - np.median(e)))) if e.size else 1.0
         return self._apply(rel, s, d), (s, d)
 
     def _fit(self, rel: np.ndarray, metric: np.ndarray) -> tuple[float, float]:

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from tcidm_core.perception.imaging import dilate
+from tcidm_core.perception.depth.imaging import dilate
 
 BINS = 16
 """Default histogram bins per RGB channel (16^3 colours)."""

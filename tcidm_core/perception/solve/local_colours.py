@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tcidm_core.perception.colour_model import ColourModel
+from tcidm_core.perception.solve.colour_model import ColourModel
 
 
 def bilinear_corners(pos: np.ndarray, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:

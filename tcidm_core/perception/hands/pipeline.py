@@ -23,7 +23,7 @@ from tcidm_core.effector import HandState
 from tcidm_core.errors import BundleError, ConfigError, MissingDependencyError, ToolNotVisibleError
 from tcidm_core.hands import human
 from tcidm_core.perception.bundle import read_frames
-from tcidm_core.perception.hand_track import track_hand_region
+from tcidm_core.perception.tracking.hand_track import track_hand_region
 from tcidm_core.tool_plan import ToolPlan
 
 KEYPOINT_SOURCES = ("auto", "mediapipe", "ground_truth")
@@ -34,7 +34,7 @@ def mediapipe_available() -> bool:
         import mediapipe  # noqa: F401
     except ImportError:
         return False
-    from tcidm_core.perception.hand_landmarker import default_task_path
+    from tcidm_core.perception.hands.landmarker import default_task_path
 
     return default_task_path().is_file()
 
@@ -150,7 +150,7 @@ def _mediapipe_keypoints(
 ) -> tuple[np.ndarray, int, np.ndarray | None]:
     """Per-frame wrist-frame keypoints (undetected frames hold the nearest earlier detection),
     the number of frames with a detection, and the frame-0 landmark pixels (None if missed)."""
-    from tcidm_core.perception.hand_landmarker import HandLandmarker, keypoints_in_wrist_frame
+    from tcidm_core.perception.hands.landmarker import HandLandmarker, keypoints_in_wrist_frame
 
     landmarker = HandLandmarker()
     out = np.zeros((len(frames), 21, 3))

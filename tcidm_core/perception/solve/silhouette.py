@@ -23,12 +23,12 @@ import mujoco
 import numpy as np
 
 from tcidm_core.camera import PinholeCamera
-from tcidm_core.perception.colour_model import ColourModel
-from tcidm_core.perception.rigid import apply, twist_jacobian
-from tcidm_core.perception.tool_model import ToolModel
+from tcidm_core.perception.solve.colour_model import ColourModel
+from tcidm_core.perception.solve.rigid import apply, twist_jacobian
+from tcidm_core.perception.solve.tool_model import ToolModel
 
 if TYPE_CHECKING:
-    from tcidm_core.perception.tracker import ToolTracker
+    from tcidm_core.perception.tracking.tracker import ToolTracker
 
 SUPERSAMPLE = 4
 """Model masks are drawn at this many sub-pixels per pixel, so contours are sub-pixel."""

@@ -27,11 +27,14 @@ import numpy as np
 
 from tcidm_core.camera import PinholeCamera
 from tcidm_core.embodiment import Embodiment
-from tcidm_core.perception.colour_model import ColourModel
-from tcidm_core.perception.imaging import dilate
-from tcidm_core.perception.joint_filter import JointFilter
-from tcidm_core.perception.local_colours import LocalColours
-from tcidm_core.perception.silhouette import (
+from tcidm_core.perception.depth.imaging import dilate
+from tcidm_core.perception.solve.colour_model import ColourModel
+from tcidm_core.perception.solve.depth_term import DepthMeasurement, DepthSamples
+from tcidm_core.perception.solve.depth_term import normal_equations as depth_normal_equations
+from tcidm_core.perception.solve.depth_term import sample_pixels as sample_depth_pixels
+from tcidm_core.perception.solve.joint_filter import JointFilter
+from tcidm_core.perception.solve.local_colours import LocalColours
+from tcidm_core.perception.solve.silhouette import (
     ContourLines,
     SilhouetteOptions,
     SilhouetteRefiner,
@@ -41,8 +44,8 @@ from tcidm_core.perception.silhouette import (
     pixel_jacobian,
     sample_offsets,
 )
-from tcidm_core.perception.tool_model import DRAWN_GROUPS, ToolModel, cast_rays, in_subtree
-from tcidm_core.perception.tracker import ToolTracker
+from tcidm_core.perception.solve.tool_model import DRAWN_GROUPS, ToolModel, cast_rays, in_subtree
+from tcidm_core.perception.tracking.tracker import ToolTracker
 
 HIDDEN_GROUP = 5
 """Geom group of the robot's geoms that are not part of the tracked arm (rays skip it)."""
@@ -230,6 +233,18 @@ class ArmOptions:
     inner_points: int = 600
     robust_steps: float | None = 0.75
     opening_sd_m: float | None = 0.01
+    seen_share: float = 0.25
+    """A frame's tool counts as measured when its agreeing line weight is at least this share
+    of its running mean over the measured frames."""
+    reacquire_rad: float = 0.25
+    """Offsets (rad) of the wrist joints' starts in the search that re-acquires a lost tool."""
+    reacquire_every: int = 3
+    """While the tool is lost, the search runs on every n-th frame (7 fits each time), and on
+    the first frame where it is measured again."""
+    depth_pixels: int = 300
+    """Samples of the arm's surface at which a frame's depth is read (when there is one)."""
+    depth_margin_px: float = 4.0
+    """Mask erosion (px) before depth look-ups: learned depth smears at silhouettes."""
 
 
 @dataclass
@@ -298,6 +313,18 @@ class ArmSilhouetteRefiner:
         """The last fit's information about the joints (rad^-2), before `line_info`."""
         self.seen = False
         """Whether the last fit had contour lines."""
+        self.depth_used = 0
+        """Depth samples the last fit used."""
+        self.agreement = 0.0
+        self.tool_agreement = 0.0
+        """The last fit's weight (px^-2) of the lines that agree with the model (within 1.5
+        line steps): all of them, and the tool's."""
+        self.status = "measured"
+        """How the last `refine` placed the tool: measured, reacquired or extrapolated (its
+        own lines agreed with less than `ArmOptions.seen_share` of their usual weight)."""
+        self.q_measured = self.q.copy()
+        self.lost_frames = 0
+        self.rng = np.random.default_rng(7)
         self.levels: list[float] = []
         """The fitted effector level (fractional, `ArmModel.set`) of every `refine` so far."""
         self.opening = float(level)
@@ -317,6 +344,13 @@ class ArmSilhouetteRefiner:
         """Per step: the lines' mean offset (px) at frame 0, read as every later frame is."""
         for step in self._steps():
             self.bias_px.append(self._mean_offset(self._lines(frame, step), step))
+        lines = self._lines(frame, self._steps()[-1])
+        self.tool_weight = 0.0
+        """The tool's agreeing line weight (px^-2) in measured frames (a running mean)."""
+        if lines is not None:
+            r = lines.offset - self.bias_px[-1]
+            good = self.arm.tool_body[lines.body] & (np.abs(r) < 1.5 * self._steps()[-1])
+            self.tool_weight = float(lines.weight[good].sum())
 
     def _mean_offset(self, lines: ArmLines | None, step_px: float) -> float:
         """The lines' weighted mean offset (px; 0 without lines), under the fit's Huber loss
@@ -537,11 +571,13 @@ class ArmSilhouetteRefiner:
         anchors_tcp: np.ndarray,
         q_prior: np.ndarray,
         prior_info: np.ndarray,
+        depth: DepthMeasurement | None = None,
     ) -> np.ndarray:
         """Gauss-Newton on the arm's joints (rad), and on the effector's opening from `level`
         (fractional; also its prior) when `opening_sd_m` is set: contour lines read in
         `frame`, tool tracks (M, 2 px) on their anchors (M, 3, TCP frame), weighed by `line_info`
-        against the prediction `q_prior` with information `prior_info` (n, n) rad^-2. Sets `info`
+        against the prediction `q_prior` with information `prior_info` (n, n) rad^-2, and this
+        frame's `depth` as a measurement of the arm's surface (`depth_term.py`). Sets `info`
         (the joints' information, the opening marginalised), `seen` and `opening` (level)."""
         o = self.options
         sig = o.lines.track_sigma_px * self.scale
@@ -555,6 +591,8 @@ class ArmSilhouetteRefiner:
         P[n, n] = 1.0 if sd_m is None else (self.arm.level_spacing_m / sd_m) ** 2  # levels^-2
         x_prior = np.r_[q_prior, float(level)]
         self.seen = False
+        samples = self._depth_samples(depth) if depth is not None else None
+        self.depth_used = 0
         for i, step in enumerate(self._steps()):
             self.arm.set(q, a)
             lines = self._lines(frame, step)
@@ -573,6 +611,9 @@ class ArmSilhouetteRefiner:
             w = lines.weight
             if o.robust_steps is not None:
                 w = w * huber_weights(r, o.robust_steps * step)
+            agree = w * (np.abs(r) < 1.5 * step)
+            self.agreement = float(agree.sum())
+            self.tool_agreement = float(agree[self.arm.tool_body[lines.body]].sum())
             A = (J * w[:, None]).T @ J
             b = (J * w[:, None]).T @ r
             if anchors_tcp.shape[0]:
@@ -587,6 +628,16 @@ class ArmSilhouetteRefiner:
                 wt = o.track_weight * np.repeat(hub, 2) / sig**2
                 A[:n, :n] += (Jt * wt[:, None]).T @ Jt
                 b[:n] += (Jt * wt[:, None]).T @ e.reshape(-1)
+            if samples is not None and depth is not None:
+                X, body, normals = self.arm.raycast(self.camera, samples.uv)
+                hit = body >= 0
+                Jd = np.zeros((X.shape[0], 3, n))
+                Jd[hit] = self.arm.point_jacobians(X[hit], body[hit])
+                Ad, bd, self.depth_used = depth_normal_equations(
+                    self.camera, samples, X, normals, hit, Jd, depth
+                )
+                A[:n, :n] += Ad / o.line_info
+                b[:n] += bd / o.line_info
             # The joints' information with the opening marginalised out (Schur complement).
             a_aa = A[n, n] + P[n, n] / o.line_info
             self.info = A[:n, :n] - np.outer(A[:n, n], A[n, :n]) / a_aa
@@ -599,6 +650,62 @@ class ArmSilhouetteRefiner:
         self.opening = a
         return q
 
+    def _depth_samples(self, depth: DepthMeasurement) -> DepthSamples | None:
+        """The pixels of the model as posed now at which this frame's depth is read."""
+        box = self.arm.box(self.camera, 2.0)
+        if box is None:
+            return None
+        return sample_depth_pixels(
+            self.arm.mask(self.camera, box),
+            box,
+            depth,
+            self.options.depth_margin_px * self.scale,
+            self.options.depth_pixels,
+            self.rng,
+        )
+
+    def _fit_frame(
+        self,
+        tracker: ToolTracker,
+        frame: ArmFrame,
+        uv: np.ndarray,
+        q_start: np.ndarray,
+        q_prior: np.ndarray,
+        prior_info: np.ndarray,
+        depth: DepthMeasurement | None,
+    ) -> np.ndarray:
+        """The joints fitted to one frame from `q_start`; sets the tracker's effector level."""
+        if self.options.opening_sd_m is not None:
+            q = self.fit(
+                q_start, self.opening, frame, uv, tracker.anchor, q_prior, prior_info, depth
+            )
+            tracker.level = int(round(self.opening))
+            if self.arm.level_spacing_m > 0:
+                levels = np.arange(self.arm.level_opening_m.size)
+                tracker.opening_fit_m = float(
+                    np.interp(self.opening, levels, self.arm.level_opening_m)
+                )
+            return q
+        q = q_start  # the level that best explains the posterior, one level a frame
+        for _ in range(2):
+            q = self.fit(q, tracker.level, frame, uv, tracker.anchor, q_prior, prior_info, depth)
+            self.arm.set(q, tracker.level)
+            T = self.arm.T_base_tcp()
+            if not SilhouetteRefiner.choose_level(tracker, T, frame.posterior):
+                break
+        return q
+
+    def _reacquisition_starts(self, q_pred: np.ndarray) -> list[np.ndarray]:
+        """Joint starts for re-acquiring a lost tool: the last measured joints, and the
+        prediction with each of the three wrist joints turned by +-`reacquire_rad`."""
+        starts = [self.q_measured.copy()]
+        for j in range(max(0, q_pred.size - 3), q_pred.size):
+            for sign in (-1.0, 1.0):
+                q = q_pred.copy()
+                q[j] += sign * self.options.reacquire_rad
+                starts.append(np.clip(q, self.arm.lower, self.arm.upper))
+        return starts
+
     def smoothed_poses(self) -> np.ndarray:
         """The TCP poses (k, 4, 4, base frame) of every `refine` so far from the joints smoothed
         over the whole sequence (`JointFilter.smoothed`)."""
@@ -610,31 +717,43 @@ class ArmSilhouetteRefiner:
         self.arm.set(self.q, self.levels[-1] if self.levels else 0)
         return out
 
-    def refine(self, tracker: ToolTracker, rgb: np.ndarray) -> np.ndarray:
-        """This frame's TCP pose (4x4, base frame) from the joint fit; sets the tracker's effector
-        level (and opening) to the fit's, and the colour model learns this frame's colours at
-        the fitted pose."""
+    def refine(
+        self, tracker: ToolTracker, rgb: np.ndarray, depth: DepthMeasurement | None = None
+    ) -> np.ndarray:
+        """This frame's TCP pose (4x4, base frame) from the joint fit (with this frame's `depth`
+        when there is one); sets the tracker's effector level (and opening) to the fit's, and the
+        colour model learns this frame's colours at the fitted pose."""
         q_pred, info_pred = self.filter.predict()
         q_pred = np.clip(q_pred, self.arm.lower, self.arm.upper)
         self.arm.set(q_pred, self.opening)
         frame = self.frame(rgb)
         uv = tracker.uv.astype(np.float64)
-        if self.options.opening_sd_m is not None:
-            q = self.fit(q_pred, self.opening, frame, uv, tracker.anchor, q_pred, info_pred)
-            tracker.level = int(round(self.opening))
-            if self.arm.level_spacing_m > 0:
-                levels = np.arange(self.arm.level_opening_m.size)
-                tracker.opening_fit_m = float(
-                    np.interp(self.opening, levels, self.arm.level_opening_m)
-                )
-        else:  # the level that best explains the posterior, one level a frame
-            q = q_pred
-            for _ in range(2):
-                q = self.fit(q, tracker.level, frame, uv, tracker.anchor, q_pred, info_pred)
-                self.arm.set(q, tracker.level)
-                T = self.arm.T_base_tcp()
-                if not SilhouetteRefiner.choose_level(tracker, T, frame.posterior):
-                    break
+        lost = self.status == "extrapolated"
+        opening0 = self.opening
+        q = self._fit_frame(tracker, frame, uv, q_pred, q_pred, info_pred, depth)
+        measured = self.seen and self.tool_agreement >= self.options.seen_share * self.tool_weight
+        self.lost_frames = self.lost_frames + 1 if lost else 0
+        search = lost and (measured or self.lost_frames % self.options.reacquire_every == 1)
+        if search and self.tool_agreement < self.tool_weight:
+            best = (self.tool_agreement + 1e-3 * self.agreement, q, self.opening)
+            for start in self._reacquisition_starts(q_pred):
+                self.opening = opening0
+                q_try = self._fit_frame(tracker, frame, uv, start, q_pred, 0.1 * info_pred, depth)
+                score = self.tool_agreement + 1e-3 * self.agreement
+                if score > best[0]:
+                    best = (score, q_try, self.opening)
+            _, q, self.opening = best
+            self.arm.set(q, self.opening)
+            self.fit(q, self.opening, frame, uv, tracker.anchor, q, info_pred, depth)
+            measured = (
+                self.seen and self.tool_agreement >= self.options.seen_share * self.tool_weight
+            )
+        if measured:
+            self.status = "reacquired" if lost else "measured"
+            self.tool_weight += 0.1 * (self.tool_agreement - self.tool_weight)
+            self.q_measured = q.copy()
+        else:
+            self.status = "extrapolated"
         self.arm.set(q, self.opening)
         self.filter.update(q_pred, q, self.options.line_info * self.info if self.seen else None)
         if not self.seen:
@@ -642,5 +761,6 @@ class ArmSilhouetteRefiner:
             self.filter.record()
         self.levels.append(self.opening)
         self.q = q
-        self.learn(rgb)
+        if self.status != "extrapolated":  # colours read at an unconfirmed pose would mislead
+            self.learn(rgb)
         return self.arm.T_base_tcp()

@@ -1,0 +1,1 @@
+"""Depth: the bundle's relative depth aligned to metres, per-frame cameras, image sampling."""

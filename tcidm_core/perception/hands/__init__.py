@@ -1,0 +1,1 @@
+"""Human hands: the MediaPipe hand landmarker and the hand perception pipeline."""

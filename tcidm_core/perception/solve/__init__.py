@@ -1,0 +1,1 @@
+"""Solve: rigid alignment, the tool and arm models, and the model fits (silhouette, depth, joints)."""
