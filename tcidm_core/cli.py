@@ -257,6 +257,7 @@ def _size(text: str) -> tuple[int, int]:
 
 def cmd_render(args: argparse.Namespace) -> int:
     from tcidm_core.render import RenderOptions, render_bundle
+    from tcidm_core.render.depth_conditions import depth_fields
     from tcidm_core.render.ground_truth import FILENAME
 
     width, height = _parse_size(args.size)
@@ -269,8 +270,7 @@ def cmd_render(args: argparse.Namespace) -> int:
         max_frames=args.frames,
         gripper_texture=args.texture,
         occluder=args.occluder,
-        relative_depth=args.relative_depth is not None,
-        flicker=args.relative_depth if args.relative_depth is not None else 0.0,
+        **depth_fields(args.depth_error, args.depth_kind, args.relative_depth),
         vary_aperture=args.vary_aperture,
     )
     embodiment = _embodiment(args)
@@ -389,6 +389,17 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         metavar="FLICKER",
         help="also write depth/*.npy, relative depth with this per-frame flicker (0.01 = 1 %%)",
+    )
+    p.add_argument(
+        "--depth-error",
+        metavar="PRESET",
+        help="also write depth/*.npy from this depth-error preset, e.g. affine_depth_1pct or "
+        "affine_disparity_2pct (render/depth_conditions.py)",
+    )
+    p.add_argument(
+        "--depth-kind",
+        choices=["depth", "disparity"],
+        help="relative depth affine in depth (m) or in disparity (1/m); implies depth/*.npy",
     )
     p.add_argument(
         "--vary-aperture",

@@ -82,7 +82,7 @@ def _frames(bundle: Path) -> list[np.ndarray]:
 
 def test_bundle_has_every_file_with_the_contract_shapes(occluded: Path, franka: Embodiment) -> None:
     meta = _meta(occluded)
-    assert set(meta) == META_KEYS
+    assert set(meta) == META_KEYS | {"relative_kind"} and meta["relative_kind"] == "depth"
     assert set(meta["camera"]) == {"width", "height", "K", "T_base_camera"}
     assert (meta["camera"]["width"], meta["camera"]["height"]) == (320, 240)
     assert np.array(meta["camera"]["K"]).shape == (3, 3)

@@ -9,9 +9,11 @@ are exact) renders RGB, z-depth and segmentation.
 Bundle folder:
 - `video.mp4` RGB, mp4v, fps of the plan;
 - `depth0.npy` float32 H x W metric z-depth of frame 0 (m), 0 = invalid (beyond `far_m`);
-- `depth/000000.npy ...` (with `relative_depth`) relative depth per frame (`relative_depth.py`);
-- `meta.json` exactly as DESIGN.md §2: q0 is the measured arm state at frame 0 (the plan's
-  start: the robot settled at `plan.q[0]`), T_base_tcp0 the TCP pose there (plain 4x4 for one
+- `depth/000000.npy ...` (with `relative_depth`) relative depth per frame (`relative_depth.py`),
+  affine in depth or in disparity as meta.json's `relative_kind` says ("depth" | "disparity"),
+  0 = a hole (invalid);
+- `meta.json` as DESIGN.md §2, plus `relative_kind` with relative depth: q0 is the measured arm
+  state at frame 0 (the plan's start: the robot settled at `plan.q[0]`), T_base_tcp0 the TCP pose there (plain 4x4 for one
   tool, an object keyed by tool name for several), effector0 the measured normalised aperture;
 - `ground_truth.npz` for benchmarks only (`ground_truth.py`).
 """
@@ -69,15 +71,7 @@ class _FrameRecorder:
         self.depths: list[np.ndarray] = []
         self.depth0: np.ndarray | None = None
         self.relative = (
-            RelativeDepth.sample(
-                layout.depth_rng,
-                n,
-                options.flicker,
-                options.drift,
-                options.blur_px,
-                options.noise,
-                options.far_m,
-            )
+            RelativeDepth.draw(layout.depth_rng, n, options.depth_model())
             if options.relative_depth
             else None
         )
@@ -187,6 +181,8 @@ def render_bundle(
         stroke = embodiment.gripper_stroke_m(motion.tool) or 1.0
         aperture = np.clip(recorder.aperture_m / stroke, 0.0, 1.0)
         meta = _meta(embodiment, layout, recorder.q[0], {motion.tool: recorder.T[0]}, aperture[0])
+        if recorder.relative is not None:
+            meta["relative_kind"] = recorder.relative.kind
         (stage / "meta.json").write_text(json.dumps(meta, indent=2) + "\n")
         plan_times = motion.joint_plan.times[motion.frames] - motion.joint_plan.times[0]
         scene = variation.to_json()

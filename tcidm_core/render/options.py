@@ -6,6 +6,7 @@ from dataclasses import asdict, dataclass
 from typing import Any, Literal
 
 from tcidm_core.errors import ConfigError
+from tcidm_core.render.relative_depth import DepthModel, RelativeKind
 
 GripperTexture = Literal["dark", "textured"]
 TableTexture = Literal["auto", "wood", "random", "plain"]
@@ -31,6 +32,12 @@ class RenderOptions:
     a slow drift of both by up to `drift` (fraction) over the clip, a per-frame multiplicative
     flicker of the scale with standard deviation `flicker` (0.01 = 1 %), a Gaussian blur of
     `blur_px` pixels (sigma) that smears the tool's silhouette, and per-pixel relative noise `noise`.
+    The realistic stand-in (`relative_depth.py`, presets in `depth_conditions.py`) adds: the kind
+    (`relative_kind` "depth" or "disparity", 1/m), a static error field (`static_error` std,
+    `static_corr` correlation length as a fraction of the image height), a per-frame one
+    (`frame_error`, `frame_corr`, AR(1) coefficient `frame_rho` between frames), flying pixels
+    within `flying_px` of depth jumps, a fraction `holes` of invalid (0) pixels, and the depth
+    `sky_m` (m) given to pixels without depth (None: `far_m`). The defaults are the legacy model.
 
     Expert: `vary_aperture` (for training aperture heads) adds a close-and-reopen in the air
     before the pick and a dwell with the opened gripper around the placed cube.
@@ -55,6 +62,16 @@ class RenderOptions:
     blur_px: float = 1.5
     noise: float = 0.002
     far_m: float = 4.0
+    # The depth stand-in beyond the legacy flicker (relative_depth.DepthModel; 0 = off).
+    relative_kind: RelativeKind = "depth"
+    static_error: float = 0.0
+    static_corr: float = 0.25
+    frame_error: float = 0.0
+    frame_corr: float = 0.05
+    frame_rho: float = 0.9
+    flying_px: int = 0
+    holes: float = 0.0
+    sky_m: float | None = None
     gt_masks: bool = True
     gt_depth: bool = False
     vary_aperture: bool = False
@@ -82,11 +99,29 @@ class RenderOptions:
         lo, hi = self.distractors
         if not 0 <= lo <= hi <= 6:
             raise ConfigError(f"distractors {self.distractors}: expected 0 <= min <= max <= 6")
-        for name in ("flicker", "drift", "blur_px", "noise"):
-            if getattr(self, name) < 0:
-                raise ConfigError(f"{name} = {getattr(self, name)}: expected >= 0")
         if self.far_m <= 0:
             raise ConfigError(f"far_m = {self.far_m}: expected a positive distance (m)")
+        if self.sky_m is not None and self.sky_m < self.far_m:
+            raise ConfigError(f"sky_m = {self.sky_m}: expected at least far_m = {self.far_m} (m)")
+        self.depth_model()  # checks the depth knobs (ConfigError with the valid range)
+
+    def depth_model(self) -> DepthModel:
+        """The relative-depth stand-in these options describe."""
+        return DepthModel(
+            kind=self.relative_kind,
+            flicker=self.flicker,
+            drift=self.drift,
+            blur_px=self.blur_px,
+            noise=self.noise,
+            static_error=self.static_error,
+            static_corr=self.static_corr,
+            frame_error=self.frame_error,
+            frame_corr=self.frame_corr,
+            frame_rho=self.frame_rho,
+            flying_px=self.flying_px,
+            holes=self.holes,
+            sky_m=self.far_m if self.sky_m is None else self.sky_m,
+        )
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
