@@ -44,10 +44,11 @@ def _draw(model: DepthModel, seed: int = 0, n: int = 5) -> RelativeDepth:
 
 
 def _fit_spread(x: np.ndarray, rel: np.ndarray) -> float:
-    """Std of rel / (s x + d) - 1 for the least-squares s, d: the error left after the refit."""
+    """Std of x' / x - 1, x' = (rel - d) / s with the least-squares s, d: the relative error of
+    x (depth or disparity) that a per-frame refit leaves."""
     A = np.column_stack([x, np.ones_like(x)])
-    coef, *_ = np.linalg.lstsq(A, rel, rcond=None)
-    return float(np.std(rel / (A @ coef) - 1.0))
+    (s, d), *_ = np.linalg.lstsq(A, rel, rcond=None)
+    return float(np.std((rel - d) / s / x - 1.0))
 
 
 @pytest.mark.parametrize("corr_px", [4.0, 12.0, 60.0])

@@ -26,8 +26,9 @@ Per frame t (of N), from the rendered metric z-depth D_t(p) (m, p a pixel; 0 = i
 - Silhouettes: blur smears near and far across every edge. Flying pixels: a pixel whose
   (2 flying_px + 1)^2 window spans a depth jump of more than JUMP (5 %) of its nearest depth
   takes a value between the window's smallest (lo_t) and largest (hi_t) x, a_t drawn per frame.
-- Holes (a sensor's, not a network's: off by default): a fraction `holes` of the pixels, in
-  blobs of about HOLE_CORR_PX px, is 0 (invalid) in each frame; elsewhere rel > 0.
+- Holes (a sensor's, not a network's: off by default): a fraction `holes` of the pixels is 0
+  (invalid) in each frame, the peaks of a field of correlation length HOLE_CORR_PX (blobs of a
+  few px); elsewhere rel > 0.
 Output: float32 (H, W) per frame, unitless (affine in m, or in 1/m for "disparity").
 """
 
@@ -46,8 +47,9 @@ RelativeKind = Literal["depth", "disparity"]
 RELATIVE_KINDS = ("depth", "disparity")
 JUMP = 0.05
 """A depth discontinuity: a window's depth range above this fraction of its nearest depth."""
-HOLE_CORR_PX = 4.0
-"""Correlation length (px) of the field whose top `holes` fraction makes the holes."""
+HOLE_CORR_PX = 16.0
+"""Correlation length (px) of the field whose top `holes` fraction makes the holes (its peaks:
+blobs of a few px for holes of a few per mille)."""
 _STATIC, _FRAME, _FLYING, _HOLES = 1, 2, 3, 4  # random stream tags
 
 _RANGES: dict[str, tuple[float, float, str]] = {
@@ -155,7 +157,7 @@ class RelativeDepth:
         if m.blur_px > 0:
             b = np.asarray(cv2.GaussianBlur(x, (0, 0), sigmaX=m.blur_px, sigmaY=m.blur_px))
         if m.flying_px > 0:
-            b = self._flying(k, d, x, b)
+            b = self._flying(k, d, b)
         fields = self.error_field(k, d.shape)
         if fields is not None:
             b = b * (1.0 + fields)
@@ -211,19 +213,22 @@ class RelativeDepth:
 
     def flying_mask(self, depth_m: np.ndarray) -> np.ndarray:
         """(H, W) bool: pixels within `flying_px` of a depth jump (depth_m with sky filled)."""
+        return self._window(depth_m)[0]
+
+    def _window(self, depth_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Jump mask, nearest and farthest depth (m) of each pixel's (2 flying_px + 1)^2 window."""
         r = self.model.flying_px
         kernel = np.ones((2 * r + 1, 2 * r + 1), np.uint8)
         near = cv2.erode(depth_m, kernel)
         far = cv2.dilate(depth_m, kernel)
-        return np.asarray(far - near > JUMP * near)
+        return np.asarray(far - near > JUMP * near), near, far
 
-    def _flying(self, k: int, d: np.ndarray, x: np.ndarray, b: np.ndarray) -> np.ndarray:
-        band = self.flying_mask(d)
+    def _flying(self, k: int, d: np.ndarray, b: np.ndarray) -> np.ndarray:
+        band, near, far = self._window(d)
         if not band.any():
             return b
-        r = self.model.flying_px
-        kernel = np.ones((2 * r + 1, 2 * r + 1), np.uint8)
-        lo, hi = cv2.erode(x, kernel)[band], cv2.dilate(x, kernel)[band]
+        near, far = near[band], far[band]
+        lo, hi = (near, far) if self.model.kind == "depth" else (1.0 / far, 1.0 / near)
         a = np.random.default_rng([self.seed, _FLYING, k]).uniform(0.0, 1.0, lo.size)
         out = b.copy()
         out[band] = lo + a * (hi - lo)
