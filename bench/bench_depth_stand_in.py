@@ -56,9 +56,14 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for seed in args.seeds:
             options = RenderOptions(
-                seed=seed, width=width, height=height, start_s=2.5, max_frames=FRAMES
+                seed=seed,
+                width=width,
+                height=height,
+                start_s=2.5,
+                max_frames=FRAMES,
+                gt_depth=True,
+                gt_masks=False,
             )
-            options = RenderOptions(**{**options.to_json(), "gt_depth": True, "gt_masks": False})
             gt = GroundTruth.load(render_bundle(franka, Path(tmp) / str(seed), options))
             assert gt.depth is not None
             shape = gt.depth.shape[1:]
