@@ -28,7 +28,7 @@ Per frame t (of N), from the rendered metric z-depth D_t(p) (m, p a pixel; 0 = i
   takes a value between the window's smallest (lo_t) and largest (hi_t) x, a_t drawn per frame.
 - Holes (a sensor's, not a network's: off by default): a fraction `holes` of the pixels is 0
   (invalid) in each frame, the peaks of a field of correlation length HOLE_CORR_PX (blobs of a
-  few px); elsewhere rel > 0.
+  few px); elsewhere rel > 0 (for "depth": at depths above 0.15 m).
 Output: float32 (H, W) per frame, unitless (affine in m, or in 1/m for "disparity").
 """
 
