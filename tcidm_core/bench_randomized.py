@@ -12,7 +12,6 @@ bundles. Scenes are episodes of `tcidm_core.parallel.map_tasks` (local processes
 
 from __future__ import annotations
 
-import dataclasses
 import tempfile
 import time
 from dataclasses import dataclass
@@ -28,8 +27,7 @@ from tcidm_core.errors import TcidmError
 @dataclass(frozen=True)
 class Condition:
     """A benchmark condition: scene options forced on the randomized draw, the depth model of
-    the bundle's per-frame depth (`exact`, a `DEPTH_CONDITIONS` preset, or None for frame-0
-    depth only) and the frame size."""
+    the bundle's per-frame depth (a `DEPTH_CONDITIONS` preset, or None for frame-0 depth only) and the frame size."""
 
     scene: dict[str, Any]
     depth: str | None
@@ -79,17 +77,13 @@ def run_scene(spec: SceneSpec) -> list[dict[str, Any]]:
     from tcidm_core.perception.pipeline import perceive
     from tcidm_core.registry import load_registry
     from tcidm_core.render import GroundTruth, RenderOptions, render_bundle
+    from tcidm_core.render.depth_conditions import depth_condition, model_fields
     from tcidm_core.render.ground_truth import FILENAME as GT_FILENAME
-    from tcidm_core.render.relative_depth import depth_condition_options
 
     cond = CONDITIONS[spec.condition]
     embodiment = load_registry().create(spec.embodiment, overrides=list(spec.overrides))
     width, height = cond.size
-    depth_kw: dict[str, Any] = {}
-    if cond.depth == "exact":
-        depth_kw = {"gt_depth": True}
-    elif cond.depth is not None:
-        depth_kw = depth_condition_options(cond.depth)
+    depth_kw = {} if cond.depth is None else model_fields(depth_condition(cond.depth))
     options = RenderOptions(
         seed=spec.seed,
         width=width,
@@ -106,9 +100,6 @@ def run_scene(spec: SceneSpec) -> list[dict[str, Any]]:
     render_s = time.perf_counter() - start
     bundle = load_bundle(folder)
     gt = GroundTruth.load(folder / GT_FILENAME)
-    if cond.depth == "exact":
-        assert gt.depth is not None
-        bundle = dataclasses.replace(bundle, relative_depth=gt.depth, relative_kind="depth")
     rows = []
     for method in METHODS:
         settings = method_settings(method)

@@ -30,6 +30,9 @@ DEPTH_MAX_M = 20.0
 """Depths above this are taken for millimetres or garbage: depth0 must be metric (m)."""
 
 
+RELATIVE_KINDS = ("depth", "disparity")
+"""What a bundle's relative depth can be affine in (meta.json `relative_kind`)."""
+
 @dataclass(frozen=True)
 class PlanBundle:
     """A loaded bundle. `frames` (N, H, W, 3) uint8 RGB; depths in metres (0 = invalid)."""
@@ -49,7 +52,8 @@ class PlanBundle:
     instruction: str
     meta: dict[str, Any]
     relative_kind: str = "depth"
-    """What `relative_depth` is affine in: "depth" (m) or "disparity" (1/m)."""
+    """What `relative_depth` is affine in: "depth" (m) or "disparity" (1/m); 0 = invalid
+    (meta.json `relative_kind`, default "depth")."""
 
     @property
     def n_frames(self) -> int:
@@ -227,6 +231,11 @@ def load_bundle(path: str | Path) -> PlanBundle:
     if effector0 and not any(isinstance(v, dict) for v in effector0.values()):
         effector0 = {"": effector0}
     camera_poses = meta.get("camera_poses")
+    relative_kind = meta.get("relative_kind", "depth")
+    if relative_kind not in RELATIVE_KINDS:
+        raise BundleError(
+            f"meta.json relative_kind: {relative_kind!r}; expected one of {list(RELATIVE_KINDS)}"
+        )
     return PlanBundle(
         path=folder,
         frames=frames,
@@ -234,6 +243,7 @@ def load_bundle(path: str | Path) -> PlanBundle:
         camera=camera,
         depth0_m=depth0,
         relative_depth=_read_relative_depth(folder, n, h, w),
+        relative_kind=relative_kind,
         embodiment=str(meta["embodiment"]),
         joint_names=tuple(meta.get("joint_names", [])),
         q0=q0_arr,

@@ -99,7 +99,7 @@ class DepthSource:
             return self._apply(rel, s, d), (s, d)
         still = np.abs(sample_at(gray_t, uv).astype(int) - sample_at(gray_0, uv).astype(int)) < 4
         rel_t = sample_at(rel, uv)
-        keep = (d0 > 0) & ~sample_at(moving, uv) & still & np.isfinite(rel_t)
+        keep = (d0 > 0) & ~sample_at(moving, uv) & still & np.isfinite(rel_t) & (rel_t != 0)
         if focus_uv is not None:
             near = np.linalg.norm(uv - np.asarray(focus_uv, float), axis=1) < 0.2 * moving.shape[1]
             if np.count_nonzero(keep & near) >= 100:
@@ -116,7 +116,9 @@ class DepthSource:
         return fit_scale_shift(rel, metric)
 
     def _apply(self, rel: np.ndarray, s: float, d: float) -> np.ndarray:
+        """Metric depth (m) of relative depth `rel`; holes (0) and implausible values -> 0."""
         out = s * rel + d
         if self.bundle.relative_kind == "disparity":
             out = np.where(out > 1e-6, 1.0 / np.maximum(out, 1e-6), 0.0)
+        out = np.where((rel != 0) & np.isfinite(out) & (out > 0), out, 0.0)
         return out.astype(np.float32)
