@@ -115,6 +115,32 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_batch(args: argparse.Namespace) -> int:
+    from tcidm_core.batch import BatchJob, exit_code, find_bundles, run_batch
+
+    out = Path(args.out)
+    bundles = find_bundles(list(args.bundles))
+    _registry(args).create(
+        args.embodiment, Path(args.config) if args.config else None, list(args.set or [])
+    )
+    jobs = [
+        BatchJob(
+            bundle=b,
+            out=(out / b.name).resolve(),
+            embodiment=args.embodiment,
+            config=Path(args.config).resolve() if args.config else None,
+            overrides=tuple(args.set or ()),
+            strict=bool(args.strict),
+        )
+        for b in bundles
+    ]
+    rows, table = run_batch(
+        jobs, out.resolve(), workers=args.workers, address=args.address, serial=args.serial
+    )
+    print(table)
+    return exit_code(rows)
+
+
 def _ik_report(name: str, jp: Any) -> dict[str, Any]:
     bad = jp.unreachable_waypoints
     return {
@@ -349,6 +375,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--q0", help="measured joint state at frame 0, a JSON list (rad)")
     p.add_argument("--sim", action="store_true", help="also replay in MuJoCo (execution.mp4)")
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser(
+        "batch", help="`tcidm run` on many plan bundles as parallel Ray tasks (DIR/<bundle>/)"
+    )
+    p.add_argument("bundles", nargs="*", help="plan bundle folders, or folders of bundles")
+    _add_embodiment_args(p)
+    p.add_argument("--out", required=True, help="output folder: DIR/<bundle name>/, batch.json")
+    p.add_argument("--workers", type=int, help="tasks at once (default: every CPU)")
+    p.add_argument("--address", help="join this Ray cluster (default: start a local Ray)")
+    p.add_argument("--serial", action="store_true", help="run in this process, without Ray")
+    p.set_defaults(func=cmd_batch)
 
     p = sub.add_parser("replay", help="execute a JointPlan in MuJoCo and report tracking")
     p.add_argument("input", help="joint_plan.npz, or a folder holding one")

@@ -1,0 +1,170 @@
+"""Ray tasks: a local Ray run equals the serial run, a failed task is reported and the others
+finish, `tcidm batch` over rendered bundles on 2 workers writes what `--serial` writes.
+
+One local Ray (2 CPUs) serves the whole module; `map_tasks` and `tcidm batch` reuse it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tcidm_core.cli import main
+from tcidm_core.errors import MissingDependencyError, TcidmError, UnknownToolError
+from tcidm_core.parallel import RAY_INSTALL, TaskFailedError, map_tasks, ray_available, ray_session
+from tcidm_core.registry import load_registry
+from tcidm_core.render import RenderOptions, render_bundle
+from tcidm_core.tool_plan import ToolPlan
+
+needs_ray = pytest.mark.skipif(not ray_available(), reason=f"Ray is not installed: {RAY_INSTALL}")
+# Two tiny clips of the pick (4 frames at 160x120): seeds whose tool covers enough pixels.
+CLIPS = [RenderOptions(seed=s, width=160, height=120, start_s=2.5, max_frames=4) for s in (2, 3)]
+
+
+def tcp_of_fk(q_offset_rad: float) -> dict[str, object]:
+    """A tiny deterministic task: Franka forward kinematics at home + an offset, and the process."""
+    robot = load_registry().create("franka_2f85")
+    T_base_tcp = robot.fk(robot.home_q + q_offset_rad)["gripper"]
+    return {"T_base_tcp": T_base_tcp, "pid": os.getpid(), "gl": os.environ.get("MUJOCO_GL")}
+
+
+def fails_on_negative(q_offset_rad: float) -> dict[str, object]:
+    if q_offset_rad < 0:
+        raise UnknownToolError(f"offset {q_offset_rad} rad is negative; expected >= 0")
+    return tcp_of_fk(q_offset_rad)
+
+
+@pytest.fixture(scope="module")
+def local_ray() -> Iterator[None]:
+    if not ray_available():
+        pytest.skip(f"Ray is not installed: {RAY_INSTALL}")
+    with ray_session(workers=2, env_vars={"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}):
+        yield
+
+
+@pytest.fixture(scope="module")
+def bundles(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A folder of 2 good bundles and one whose video is missing (`tcidm run` fails on it)."""
+    folder = tmp_path_factory.mktemp("batch") / "bundles"
+    franka = load_registry().create("franka_2f85")
+    for options in CLIPS:
+        render_bundle(franka, folder / f"seed{options.seed}", options)
+    broken = folder / "seed3_no_video"
+    shutil.copytree(folder / "seed3", broken)
+    (broken / "video.mp4").unlink()
+    return folder
+
+
+@needs_ray
+def test_local_ray_run_equals_the_serial_run(local_ray: None) -> None:
+    offsets = [0.0, 0.1]
+    on_ray = map_tasks(tcp_of_fk, offsets, workers=2, progress=None)
+    serial = map_tasks(tcp_of_fk, offsets, serial=True, progress=None)
+    assert [r.label for r in on_ray] == ["0.0", "0.1"]
+    for a, b in zip(on_ray, serial):
+        assert a.ok and b.ok
+        np.testing.assert_array_equal(a.unwrap()["T_base_tcp"], b.unwrap()["T_base_tcp"])
+        assert a.unwrap()["pid"] != os.getpid(), "the Ray task ran in this process"
+        assert a.unwrap()["gl"] == os.environ.get("MUJOCO_GL", "egl")
+    moved = serial[1].unwrap()["T_base_tcp"][:3, 3] - serial[0].unwrap()["T_base_tcp"][:3, 3]  # type: ignore[index]
+    assert np.linalg.norm(moved) > 0.01, (
+        "the offset must move the TCP for the test to mean anything"
+    )
+
+
+@needs_ray
+def test_a_failed_task_is_reported_and_the_others_finish(local_ray: None) -> None:
+    results = map_tasks(fails_on_negative, [-0.1, 0.0], labels=["bad", "good"], progress=None)
+    bad, good = results
+    assert not bad.ok and bad.error is not None and bad.label == "bad"
+    assert bad.error.type == "UnknownToolError" and bad.error.bad_input
+    assert "offset -0.1 rad is negative" in bad.error.message
+    assert "fails_on_negative" in bad.error.traceback
+    with pytest.raises(TaskFailedError, match="task bad: UnknownToolError: offset -0.1"):
+        bad.unwrap()
+    assert good.ok and good.unwrap()["T_base_tcp"].shape == (4, 4)  # type: ignore[union-attr]
+
+
+def test_serial_failure_of_a_bug_is_not_bad_input() -> None:
+    (result,) = map_tasks(np.linalg.inv, [np.zeros((3, 3))], labels=["singular"], serial=True)
+    assert result.error is not None and result.error.type == "LinAlgError"
+    assert not result.error.bad_input
+
+
+def test_without_ray_the_error_names_the_install_command(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` now raises ImportError
+    with pytest.raises(MissingDependencyError, match=r'pip install -e "\.\[ray\]"'):
+        map_tasks(tcp_of_fk, [0.0], progress=None)
+    assert map_tasks(tcp_of_fk, [0.0], serial=True, progress=None)[0].ok
+
+
+def test_bad_worker_count_is_an_error() -> None:
+    with pytest.raises(TcidmError, match="workers=0: expected an integer >= 1"):
+        map_tasks(tcp_of_fk, [0.0], workers=0)
+
+
+@needs_ray
+def test_batch_on_two_workers_writes_what_serial_writes(
+    local_ray: None, bundles: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    outs = {mode: tmp_path / mode for mode in ("ray", "serial")}
+    base = ["batch", str(bundles), "--embodiment", "franka_2f85"]
+    assert main([*base, "--out", str(outs["ray"]), "--workers", "2"]) == 2
+    assert main([*base, "--out", str(outs["serial"]), "--serial"]) == 2
+    printed = capsys.readouterr().out
+    assert "seed3_no_video" in printed and "FAILED" in printed
+    for out in outs.values():
+        rows = {r["name"]: r for r in json.loads((out / "batch.json").read_text())["bundles"]}
+        assert list(rows) == ["seed2", "seed3", "seed3_no_video"]
+        broken = rows["seed3_no_video"]
+        assert not broken["ok"] and broken["bad_input"] and "video" in broken["error"]
+        assert not (out / "seed3_no_video").exists() or not any((out / "seed3_no_video").iterdir())
+        for name in ("seed2", "seed3"):
+            assert rows[name]["ok"] and rows[name]["frames"] == 4 and rows[name]["ms_per_frame"] > 0
+            for f in ("tool_plan.json", "joint_plan.npz", "report.json", "overlay.mp4"):
+                assert (out / name / f).is_file(), out / name / f
+    for name in ("seed2", "seed3"):
+        on_ray = ToolPlan.load(outs["ray"] / name / "tool_plan.json").tools[0]
+        serial = ToolPlan.load(outs["serial"] / name / "tool_plan.json").tools[0]
+        np.testing.assert_array_equal(on_ray.T_base_tcp, serial.T_base_tcp)
+        np.testing.assert_array_equal(on_ray.effector.aperture_m, serial.effector.aperture_m)
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        ([], "no bundles given"),
+        (["/nonexistent/bundle"], "bundle /nonexistent/bundle: no such folder"),
+    ],
+)
+def test_batch_bad_input_is_one_line_and_exit_2(
+    argv: list[str], message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code = main(["batch", *argv, "--embodiment", "franka_2f85", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and err.startswith("tcidm: error: ") and "\n" not in err, err
+    assert message in err, err
+
+
+def test_batch_rejects_a_folder_without_bundles(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    (tmp_path / "empty").mkdir()
+    code = main(
+        [
+            "batch",
+            str(tmp_path / "empty"),
+            "--embodiment",
+            "franka_2f85",
+            "--out",
+            str(tmp_path / "o"),
+        ]
+    )
+    assert code == 2 and "neither a plan bundle" in capsys.readouterr().err
