@@ -15,7 +15,7 @@ from tcidm_core.ik.base import IKBackend
 from tcidm_core.motion import wobble_trajectory
 from tcidm_core.registry import Registry
 
-BENCHMARKS = ("ik", "perception", "pick-place", "gripper-head", "retarget")
+BENCHMARKS = ("ik", "perception", "pick-place", "gripper-head", "retarget", "parallel")
 
 
 def run_bench(what: str, registry: Registry, args: argparse.Namespace) -> str:
@@ -58,6 +58,10 @@ def run_bench(what: str, registry: Registry, args: argparse.Namespace) -> str:
             what == "pick-place",
             first_seed=args.first_seed,
         )
+    if what == "parallel":
+        from tcidm_core.bench_parallel import run as run_parallel
+
+        return run_parallel(args.embodiment, args.episodes, args.first_seed, args.address)
     if what == "retarget":
         from tcidm_core.hands.bench import run as bench_retarget
 

@@ -479,10 +479,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="benchmarks that print a table")
     p.add_argument(
         "what",
-        choices=["ik", "perception", "pick-place", "gripper-head", "retarget"],
+        choices=["ik", "perception", "pick-place", "gripper-head", "retarget", "parallel"],
         help="ik: mink vs placo waypoint rate + sim RTF; perception: TCP accuracy on renders; "
         "pick-place: success over held-out scenes per aperture head; gripper-head: aperture "
-        "accuracy and rate only; retarget: learned vs optimisation hand retargeters",
+        "accuracy and rate only; retarget: learned vs optimisation hand retargeters; parallel: "
+        "episodes per minute on Ray with 1 vs 2 workers",
     )
     _add_embodiment_args(p, default=DEFAULT_EMBODIMENT)
     p.add_argument("--waypoints", type=int, default=600, help="ik: trajectory length")
@@ -498,7 +499,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--first-seed",
         type=int,
         default=1000,
-        help="pick-place, gripper-head: seed of the first scene (>= 1000: held out from training)",
+        help="pick-place, gripper-head, parallel: seed of the first scene (>= 1000: held out from "
+        "training)",
     )
     p.add_argument(
         "--cache",
@@ -506,6 +508,8 @@ def build_parser() -> argparse.ArgumentParser:
         "none, rendered afresh): a folder of rendered bundles, reused by the next run",
     )
     p.add_argument("--hand", action="append", help="retarget: hand plugin(s) (default: all)")
+    p.add_argument("--episodes", type=int, default=12, help="parallel: episodes per mode")
+    p.add_argument("--address", help="parallel: join this Ray cluster (default: a local Ray)")
     p.add_argument("--poses", type=int, default=500, help="retarget: held-out poses")
     p.set_defaults(func=cmd_bench)
 

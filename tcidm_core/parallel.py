@@ -9,6 +9,7 @@ caught where it ran and comes back as a `TaskError`, so one failed item never st
 
 from __future__ import annotations
 
+import importlib.util
 import logging
 import os
 import shutil
@@ -30,6 +31,7 @@ R = TypeVar("R")
 
 RAY_INSTALL = 'pip install -e ".[ray]"'
 # Variables the tasks read (offscreen GL for rendering, plugin strictness) that must reach workers.
+LOCAL_ONLY_ENV = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
 FORWARDED_ENV = ("MUJOCO_GL", "PYOPENGL_PLATFORM", "EGL_DEVICE_ID", "TCIDM_STRICT_PLUGINS")
 
 
@@ -131,11 +133,33 @@ def map_tasks(
 
 
 def ray_available() -> bool:
+    """Whether Ray is installed (without importing it)."""
     try:
-        import ray  # noqa: F401
-    except ImportError:
+        return importlib.util.find_spec("ray") is not None
+    except ValueError:  # `ray` in sys.modules without a spec (e.g. set to None)
         return False
-    return True
+
+
+def _import_ray(local: bool) -> Any:
+    """`import ray`; on its first import for a local Ray, with its node address kept at 127.0.0.1.
+
+    Ray reads `LOCAL_ONLY_ENV` once, at import: set to 0, a local Ray's processes talk over the
+    loopback address instead of the host's own address.
+    """
+    saved = os.environ.get(LOCAL_ONLY_ENV)
+    if local and "ray" not in sys.modules:
+        os.environ.setdefault(LOCAL_ONLY_ENV, "0")
+    try:
+        import ray
+    except ImportError:
+        raise MissingDependencyError(
+            f"parallel runs need Ray, which is not installed: {RAY_INSTALL} "
+            "(or run serially: --serial / serial=True)"
+        ) from None
+    finally:
+        if saved is None:
+            os.environ.pop(LOCAL_ONLY_ENV, None)
+    return ray
 
 
 def _worker_env(extra: Mapping[str, str] | None) -> dict[str, str]:
@@ -160,20 +184,15 @@ def ray_session(
     and test modules can be imported) from this process, a cluster gets them as the job's runtime
     environment.
     """
-    try:
-        import ray
-    except ImportError:
-        raise MissingDependencyError(
-            f"parallel runs need Ray, which is not installed: {RAY_INSTALL} "
-            "(or run serially: --serial / serial=True)"
-        ) from None
+    local = address is None
+    ray = _import_ray(local)
     if ray.is_initialized():
         yield ray
         return
     env = _worker_env(env_vars)
     quiet: dict[str, Any] = {"logging_level": logging.ERROR, "log_to_driver": False}
     temp_dir = None
-    if address is None:
+    if local:
         temp_dir = tempfile.mkdtemp(prefix="tcidm-ray-")
         saved = dict(os.environ)
         # Workers import `fn` by module name: give them this process's import path.
