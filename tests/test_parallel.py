@@ -10,6 +10,7 @@ import json
 import os
 import shutil
 import sys
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -39,6 +40,13 @@ def fails_on_negative(q_offset_rad: float) -> dict[str, object]:
     if q_offset_rad < 0:
         raise UnknownToolError(f"offset {q_offset_rad} rad is negative; expected >= 0")
     return tcp_of_fk(q_offset_rad)
+
+
+def sleep_interval(seconds: float) -> tuple[float, float, int]:
+    """Sleep; the wall-clock interval (s since the epoch) and the process that slept."""
+    start = time.time()
+    time.sleep(seconds)
+    return start, time.time(), os.getpid()
 
 
 @pytest.fixture(scope="module")
@@ -90,6 +98,17 @@ def test_a_failed_task_is_reported_and_the_others_finish(local_ray: None) -> Non
     with pytest.raises(TaskFailedError, match="task bad: UnknownToolError: offset -0.1"):
         bad.unwrap()
     assert good.ok and good.unwrap()["T_base_tcp"].shape == (4, 4)  # type: ignore[union-attr]
+
+
+@needs_ray
+@pytest.mark.parametrize("workers", [1, 2])
+def test_workers_bound_the_tasks_running_at_once(local_ray: None, workers: int) -> None:
+    results = map_tasks(sleep_interval, [0.4] * 4, workers=workers, progress=None)
+    intervals = [r.unwrap()[:2] for r in results]
+    at_once = max(sum(s <= t < e for s, e in intervals) for t, _ in intervals)
+    assert at_once == workers, intervals
+    if workers == 2:
+        assert len({r.unwrap()[2] for r in results}) == 2, "2 workers ran in 2 processes"
 
 
 def test_serial_failure_of_a_bug_is_not_bad_input() -> None:
