@@ -134,7 +134,6 @@ def run_batch(
     serial: bool = False,
 ) -> tuple[list[dict[str, Any]], str]:
     """Run every job, write `out/batch.json`; the summary rows and the printed table."""
-    out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     results = map_tasks(
         run_job,
@@ -157,6 +156,7 @@ def run_batch(
         "failed": failed,
         "bundles": rows,
     }
+    out.mkdir(parents=True, exist_ok=True)
     (out / SUMMARY).write_text(json.dumps(summary, indent=2) + "\n")
     head = (
         f"tcidm batch: {len(rows)} bundles, {mode}, {wall_s:.1f} s: "

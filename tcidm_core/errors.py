@@ -88,3 +88,11 @@ class CheckpointError(TcidmError):
 
 class MissingDependencyError(TcidmError):
     """An optional package that a backend needs is not installed (the message says what and from where)."""
+
+
+class ClusterError(TcidmError):
+    """A Ray cluster could not be joined (nothing at the address, or Ray refused it)."""
+
+
+class TaskFailedError(TcidmError):
+    """The value of a parallel task was asked for, but the task raised."""

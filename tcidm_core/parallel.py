@@ -13,6 +13,7 @@ import importlib.util
 import logging
 import os
 import shutil
+import socket
 import sys
 import tempfile
 import time
@@ -24,7 +25,7 @@ from typing import Any, Generic, TypeVar
 
 from tqdm import tqdm
 
-from tcidm_core.errors import MissingDependencyError, TcidmError
+from tcidm_core.errors import ClusterError, MissingDependencyError, TaskFailedError, TcidmError
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -33,10 +34,6 @@ RAY_INSTALL = 'pip install -e ".[ray]"'
 # Variables the tasks read (offscreen GL for rendering, plugin strictness) that must reach workers.
 LOCAL_ONLY_ENV = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
 FORWARDED_ENV = ("MUJOCO_GL", "PYOPENGL_PLATFORM", "EGL_DEVICE_ID", "TCIDM_STRICT_PLUGINS")
-
-
-class TaskFailedError(TcidmError):
-    """A task's result was asked for, but the task raised."""
 
 
 @dataclass(frozen=True)
@@ -186,6 +183,8 @@ def ray_session(
     """
     local = address is None
     ray = _import_ray(local)
+    if address is not None:
+        _check_reachable(address)
     if ray.is_initialized():
         yield ray
         return
@@ -213,13 +212,32 @@ def ray_session(
             os.environ.clear()
             os.environ.update(saved)
     else:
-        ray.init(address=address, runtime_env={"env_vars": env} if env else None, **quiet)
+        try:
+            ray.init(address=address, runtime_env={"env_vars": env} if env else None, **quiet)
+        except (ConnectionError, RuntimeError, ValueError) as exc:
+            raise ClusterError(
+                f"--address {address}: could not join the Ray cluster: {exc}"
+            ) from None
     try:
         yield ray
     finally:
         ray.shutdown()
         if temp_dir is not None:
             shutil.rmtree(temp_dir, ignore_errors=True)
+
+
+def _check_reachable(address: str) -> None:
+    """For HOST:PORT, fail at once if nothing listens there (Ray itself retries for minutes)."""
+    host, sep, port = address.rpartition(":")
+    if not sep or not port.isdigit() or "://" in address:
+        return  # "auto", "ray://...": Ray resolves them
+    try:
+        socket.create_connection((host, int(port)), timeout=5.0).close()
+    except OSError as exc:
+        raise ClusterError(
+            f"--address {address}: nothing accepts connections there ({exc.strerror or exc}); "
+            "start a cluster head with `ray start --head`, or leave --address out for a local Ray"
+        ) from None
 
 
 def _run_on_ray(

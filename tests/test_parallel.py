@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import socket
 import sys
 import time
 from collections.abc import Iterator
@@ -18,8 +19,14 @@ import numpy as np
 import pytest
 
 from tcidm_core.cli import main
-from tcidm_core.errors import MissingDependencyError, TcidmError, UnknownToolError
-from tcidm_core.parallel import RAY_INSTALL, TaskFailedError, map_tasks, ray_available, ray_session
+from tcidm_core.errors import (
+    ClusterError,
+    MissingDependencyError,
+    TaskFailedError,
+    TcidmError,
+    UnknownToolError,
+)
+from tcidm_core.parallel import RAY_INSTALL, map_tasks, ray_available, ray_session
 from tcidm_core.registry import load_registry
 from tcidm_core.render import RenderOptions, render_bundle
 from tcidm_core.tool_plan import ToolPlan
@@ -122,6 +129,24 @@ def test_without_ray_the_error_names_the_install_command(monkeypatch: pytest.Mon
     with pytest.raises(MissingDependencyError, match=r'pip install -e "\.\[ray\]"'):
         map_tasks(tcp_of_fk, [0.0], progress=None)
     assert map_tasks(tcp_of_fk, [0.0], serial=True, progress=None)[0].ok
+
+
+@needs_ray
+def test_an_address_without_a_cluster_is_a_one_line_error(
+    bundles: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with socket.socket() as probe:  # a loopback port that nothing listens on
+        probe.bind(("127.0.0.1", 0))
+        address = f"127.0.0.1:{probe.getsockname()[1]}"
+    with pytest.raises(ClusterError, match=f"--address {address}: nothing accepts connections"):
+        with ray_session(address=address):
+            pass
+    out = tmp_path / "out"
+    argv = ["batch", str(bundles), "--embodiment", "franka_2f85", "--out", str(out)]
+    assert main([*argv, "--address", address]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("tcidm: error: --address") and "\n" not in err, err
+    assert not out.exists(), "nothing written when the cluster cannot be joined"
 
 
 def test_bad_worker_count_is_an_error() -> None:
