@@ -31,8 +31,9 @@ T = TypeVar("T")
 R = TypeVar("R")
 
 RAY_INSTALL = 'pip install -e ".[ray]"'
-# Variables the tasks read (offscreen GL for rendering, plugin strictness) that must reach workers.
+# Read by Ray at import: "0" keeps a local Ray's node address at 127.0.0.1 (see `_import_ray`).
 LOCAL_ONLY_ENV = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
+# Variables the tasks read (offscreen GL for rendering, plugin strictness) that must reach workers.
 FORWARDED_ENV = ("MUJOCO_GL", "PYOPENGL_PLATFORM", "EGL_DEVICE_ID", "TCIDM_STRICT_PLUGINS")
 
 
@@ -270,8 +271,9 @@ def _run_on_ray(
             k = pending.pop(ref)
             try:
                 results[k] = ray.get(ref)
-            except Exception as exc:  # the worker died: the task never returned a TaskResult
-                error = TaskError(type(exc).__name__, str(exc), "", bad_input=False)
+            except Exception as exc:  # the worker died, or could not load `fn` or the item
+                cause = getattr(exc, "cause", None) or exc
+                error = TaskError(type(cause).__name__, str(cause), str(exc), bad_input=False)
                 results[k] = TaskResult(names[k], None, error, time.perf_counter() - start[k])
             bar.update()
     return [r for r in results if r is not None]
