@@ -61,7 +61,9 @@ def run_bench(what: str, registry: Registry, args: argparse.Namespace) -> str:
     if what == "parallel":
         from tcidm_core.bench_parallel import run as run_parallel
 
-        return run_parallel(args.embodiment, args.episodes, args.first_seed, args.address)
+        return run_parallel(
+            args.embodiment, args.episodes, args.first_seed, args.address, args.repeats
+        )
     if what == "retarget":
         from tcidm_core.hands.bench import run as bench_retarget
 

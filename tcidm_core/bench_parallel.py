@@ -74,50 +74,62 @@ def _timed(specs: list[EpisodeSpec], **kwargs: Any) -> tuple[float, list[TaskRes
     return time.perf_counter() - start, results
 
 
-def run(embodiment: str, episodes: int, first_seed: int = 0, address: str | None = None) -> str:
-    """Time `episodes` episodes in-process, then on Ray with 1 and 2 workers; the table."""
-    if episodes < 2:
-        raise TcidmError(f"--episodes {episodes}: expected >= 2")
+def run(
+    embodiment: str,
+    episodes: int,
+    first_seed: int = 0,
+    address: str | None = None,
+    repeats: int = 2,
+) -> str:
+    """Time `episodes` episodes in-process once, then on Ray with 1 and 2 workers alternately,
+    `repeats` times each (the best run counts: the machine is shared); the table."""
+    if episodes < 2 or repeats < 1:
+        raise TcidmError(f"--episodes {episodes}, --repeats {repeats}: expected >= 2 and >= 1")
     load_start = os.getloadavg()[0]
     specs = [EpisodeSpec(embodiment, first_seed + k) for k in range(episodes)]
     _robot(embodiment)  # in-process: build the robot before the clock starts, like a warm worker
-    rows: list[tuple[str, float, list[TaskResult[Any]]]] = []
-    rows.append(("in-process (serial)", *_timed(specs, serial=True, progress="serial")))
+    runs: dict[str, list[tuple[float, list[TaskResult[Any]]]]] = {
+        "in-process (serial)": [_timed(specs, serial=True, progress="serial")],
+        "ray, 1 worker": [],
+        "ray, 2 workers": [],
+    }
     start = time.perf_counter()
     with ray_session(workers=2, address=address):
         started_s = time.perf_counter() - start
         start = time.perf_counter()
         _timed(specs[:2], workers=2, progress="warm-up")  # each worker imports and builds once
         warm_s = time.perf_counter() - start
-        for workers in (1, 2):
-            rows.append(
-                (f"ray, {workers} worker(s)", *_timed(specs, workers=workers, progress=None))
-            )
-    reference = _outcomes(rows[0][2])
-    same = all(_outcomes(results) == reference for _, _, results in rows)
-    one_worker_s = rows[1][1]
+        for _ in range(repeats):
+            for workers, mode in ((1, "ray, 1 worker"), (2, "ray, 2 workers")):
+                runs[mode].append(_timed(specs, workers=workers, progress=mode))
+    reference = _outcomes(runs["in-process (serial)"][0][1])
+    same = all(_outcomes(results) == reference for r in runs.values() for _, results in r)
+    one_worker_s = min(wall_s for wall_s, _ in runs["ray, 1 worker"])
     lines = [
         f"Parallel episodes: {episodes} scripted pick-and-place episodes on {embodiment} "
         f"(seeds {first_seed}..{first_seed + episodes - 1}, IK + MuJoCo, no video)",
         f"Ray {'joined ' + address if address else 'local, 2 CPUs'}: started in {started_s:.1f} s, "
-        f"worker warm-up (imports, robot build) {warm_s:.1f} s, both outside the timings",
-        "",
-        f"load average (1 min) of the shared machine: {load_start:.1f} before, "
+        f"worker warm-up (imports, robot build) {warm_s:.1f} s, both outside the timings; "
+        f"1 and 2 workers alternate, {repeats} run(s) each, the best counts",
+        f"load average (1 min) of the machine: {load_start:.1f} before, "
         f"{os.getloadavg()[0]:.1f} after",
         "",
-        "| mode | wall s | episodes/min | vs ray 1 worker | cores used (episode CPU s / wall s) |",
-        "|---|---:|---:|---:|---:|",
+        "| mode | wall s (best) | episodes/min | vs ray 1 worker | cores used | every run, s |",
+        "|---|---:|---:|---:|---:|---|",
     ]
-    for name, wall_s, results in rows:
+    for mode, timed in runs.items():
+        wall_s, results = min(timed, key=lambda run: run[0])
         cpu_s = sum(float((r.value or {})["cpu_s"]) for r in results)
         lines.append(
-            f"| {name} | {wall_s:.1f} | {episodes / wall_s * 60:.1f} | "
-            f"{one_worker_s / wall_s:.2f}x | {cpu_s / wall_s:.2f} |"
+            f"| {mode} | {wall_s:.1f} | {episodes / wall_s * 60:.1f} | "
+            f"{one_worker_s / wall_s:.2f}x | {cpu_s / wall_s:.2f} | "
+            f"{', '.join(f'{w:.1f}' for w, _ in timed)} |"
         )
-    successes = sum(bool(r.value["success"]) for r in rows[0][2] if r.value)
+    successes = sum(bool(v["success"]) for v in reference)
     lines += [
         "",
-        f"task success {successes}/{episodes}; results identical in every mode: "
+        "cores used: the episodes' CPU seconds over the wall seconds (2 = both cores busy)",
+        f"task success {successes}/{episodes}; results identical in every run: "
         f"{'yes' if same else 'NO'}",
     ]
     return "\n".join(lines)
