@@ -115,6 +115,32 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_batch(args: argparse.Namespace) -> int:
+    from tcidm_core.batch import BatchJob, exit_code, find_bundles, run_batch
+
+    out = Path(args.out)
+    bundles = find_bundles(list(args.bundles))
+    _registry(args).create(
+        args.embodiment, Path(args.config) if args.config else None, list(args.set or [])
+    )
+    jobs = [
+        BatchJob(
+            bundle=b,
+            out=(out / b.name).resolve(),
+            embodiment=args.embodiment,
+            config=Path(args.config).resolve() if args.config else None,
+            overrides=tuple(args.set or ()),
+            strict=bool(args.strict),
+        )
+        for b in bundles
+    ]
+    rows, table = run_batch(
+        jobs, out.resolve(), workers=args.workers, address=args.address, serial=args.serial
+    )
+    print(table)
+    return exit_code(rows)
+
+
 def _ik_report(name: str, jp: Any) -> dict[str, Any]:
     bad = jp.unreachable_waypoints
     return {
@@ -350,6 +376,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sim", action="store_true", help="also replay in MuJoCo (execution.mp4)")
     p.set_defaults(func=cmd_run)
 
+    p = sub.add_parser(
+        "batch", help="`tcidm run` on many plan bundles as parallel Ray tasks (DIR/<bundle>/)"
+    )
+    p.add_argument("bundles", nargs="*", help="plan bundle folders, or folders of bundles")
+    _add_embodiment_args(p)
+    p.add_argument("--out", required=True, help="output folder: DIR/<bundle name>/, batch.json")
+    p.add_argument("--workers", type=int, help="tasks at once (default: every CPU)")
+    p.add_argument("--address", help="join this Ray cluster (default: start a local Ray)")
+    p.add_argument("--serial", action="store_true", help="run in this process, without Ray")
+    p.set_defaults(func=cmd_batch)
+
     p = sub.add_parser("replay", help="execute a JointPlan in MuJoCo and report tracking")
     p.add_argument("input", help="joint_plan.npz, or a folder holding one")
     _add_embodiment_args(p)
@@ -442,10 +479,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="benchmarks that print a table")
     p.add_argument(
         "what",
-        choices=["ik", "perception", "pick-place", "gripper-head", "retarget"],
+        choices=["ik", "perception", "pick-place", "gripper-head", "retarget", "parallel"],
         help="ik: mink vs placo waypoint rate + sim RTF; perception: TCP accuracy on renders; "
         "pick-place: success over held-out scenes per aperture head; gripper-head: aperture "
-        "accuracy and rate only; retarget: learned vs optimisation hand retargeters",
+        "accuracy and rate only; retarget: learned vs optimisation hand retargeters; parallel: "
+        "episodes per minute on Ray with 1 vs 2 workers",
     )
     _add_embodiment_args(p, default=DEFAULT_EMBODIMENT)
     p.add_argument("--waypoints", type=int, default=600, help="ik: trajectory length")
@@ -461,7 +499,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--first-seed",
         type=int,
         default=1000,
-        help="pick-place, gripper-head: seed of the first scene (>= 1000: held out from training)",
+        help="pick-place, gripper-head, parallel: seed of the first scene (>= 1000: held out from "
+        "training)",
     )
     p.add_argument(
         "--cache",
@@ -469,6 +508,9 @@ def build_parser() -> argparse.ArgumentParser:
         "none, rendered afresh): a folder of rendered bundles, reused by the next run",
     )
     p.add_argument("--hand", action="append", help="retarget: hand plugin(s) (default: all)")
+    p.add_argument("--episodes", type=int, default=12, help="parallel: episodes per mode")
+    p.add_argument("--address", help="parallel: join this Ray cluster (default: a local Ray)")
+    p.add_argument("--repeats", type=int, default=2, help="parallel: timed runs per worker count")
     p.add_argument("--poses", type=int, default=500, help="retarget: held-out poses")
     p.set_defaults(func=cmd_bench)
 
