@@ -21,6 +21,21 @@ BENCHMARKS = ("ik", "perception", "pick-place", "gripper-head", "retarget", "par
 def run_bench(what: str, registry: Registry, args: argparse.Namespace) -> str:
     if what == "ik":
         return bench_ik_embodiment(registry, args.embodiment, args.waypoints, list(args.set or []))
+    if what == "perception" and args.suite == "randomized":
+        from tcidm_core.bench_randomized import run as run_randomized
+
+        plot = Path(args.plot)
+        return run_randomized(
+            args.embodiment,
+            args.scenes or 6,
+            args.first_seed,
+            args.duration,
+            args.condition,
+            args.workers,
+            args.address,
+            plot.with_name(plot.stem + "_randomized.png"),
+            Path(args.cache) if args.cache else None,
+        )
     if what == "perception":
         from tcidm_core.bench_perception import run
         from tcidm_core.cli import _size
@@ -51,18 +66,22 @@ def run_bench(what: str, registry: Registry, args: argparse.Namespace) -> str:
         cache = Path(args.cache or "tcidm_out/bench_scenes")
         return run_pick_place(
             embodiment,
-            args.scenes,
+            args.scenes or 10,
             width,
             height,
             cache,
             what == "pick-place",
-            first_seed=args.first_seed,
+            first_seed=1000 if args.first_seed is None else args.first_seed,
         )
     if what == "parallel":
         from tcidm_core.bench_parallel import run as run_parallel
 
         return run_parallel(
-            args.embodiment, args.episodes, args.first_seed, args.address, args.repeats
+            args.embodiment,
+            args.episodes,
+            1000 if args.first_seed is None else args.first_seed,
+            args.address,
+            args.repeats,
         )
     if what == "retarget":
         from tcidm_core.hands.bench import run as bench_retarget

@@ -22,6 +22,7 @@ import numpy as np
 
 from tcidm_core.bench_perception import pose_errors
 from tcidm_core.errors import TcidmError
+from tcidm_core.heads.metrics import score_aperture
 
 
 @dataclass(frozen=True)
@@ -123,39 +124,25 @@ def run_scene(spec: SceneSpec) -> list[dict[str, Any]]:
             "pos_cm": dp.tolist(),
             "rot_deg": dr.tolist(),
         }
-        row.update(_aperture_scores(track.effector, gt))
+        row.update(
+            _aperture_scores(track.effector, gt.aperture, embodiment.gripper_stroke_m(track.name))
+        )
         rows.append(row)
     return rows
 
 
-def _aperture_scores(effector: Any, gt: Any) -> dict[str, float]:
-    """Aperture MAE (mm) and the share of true open/close events found within +-2 frames."""
-    est = getattr(effector, "aperture_m", None)
-    if est is None:
-        return {"aperture_mae_mm": float("nan"), "events_ok": float("nan")}
-    est = np.asarray(est, float)
-    true = np.asarray(gt.aperture_m, float)
-    mae = float(np.mean(np.abs(est - true)) * 1e3)
-    return {"aperture_mae_mm": mae, "events_ok": _events_within(est, true, 2)}
-
-
-def _events_within(est_m: np.ndarray, true_m: np.ndarray, window: int) -> float:
-    """Share of the true closing/opening events (crossings of the midway opening) matched by
-    an estimated crossing in the same direction within `window` frames (1 without events)."""
-    mid = 0.5 * (true_m.max() + true_m.min())
-    if true_m.max() - true_m.min() < 0.01:
-        return 1.0
-
-    def crossings(x: np.ndarray) -> list[tuple[int, int]]:
-        above = x > mid
-        idx = np.flatnonzero(above[1:] != above[:-1]) + 1
-        return [(int(i), 1 if above[i] else -1) for i in idx]
-
-    true_ev, est_ev = crossings(true_m), crossings(est_m)
-    if not true_ev:
-        return 1.0
-    hits = sum(any(d == e and abs(i - j) <= window for j, e in est_ev) for i, d in true_ev)
-    return hits / len(true_ev)
+def _aperture_scores(effector: Any, truth: np.ndarray, stroke_m: float | None) -> dict[str, float]:
+    """Aperture MAE (mm) and the share of the true open/close events found within +-2 frames."""
+    aperture = getattr(effector, "aperture", None)
+    if aperture is None or not stroke_m:
+        return {"aperture_mae_mm": float("nan"), "events_ok": float("nan"), "events": 0}
+    score = score_aperture(np.asarray(aperture), truth, stroke_m)
+    errors = np.array(score.event_errors)
+    return {
+        "aperture_mae_mm": score.mae_m * 1e3,
+        "events_ok": float(np.mean(errors <= 2)) if errors.size else float("nan"),
+        "events": int(errors.size),
+    }
 
 
 def run(
@@ -197,7 +184,7 @@ def run(
     failures = []
     for spec, res in zip(specs, results, strict=True):
         if res.ok:
-            rows += res.value
+            rows += res.value or []
         else:
             failures.append(f"  {spec.condition} seed {spec.seed}: {res.error}")
     table = format_table(rows, names, first_seed, scenes_per_condition)
@@ -235,7 +222,7 @@ def format_table(
                 f"{col('rot_mean').mean():6.2f} {col('rot_mean').max():6.2f} "
                 f"{col('rot_final').mean():6.2f} {100 * col('not_measured').mean():7.1f} "
                 f"{np.nanmean(col('aperture_mae_mm')):6.1f} "
-                f"{100 * np.nanmean(col('events_ok')):5.0f} {col('ms').mean():6.0f}"
+                f"{_event_share(rs):>5s} {col('ms').mean():6.0f}"
             )
     lines.append("default per scene (pos mean cm / rot mean deg / not measured %):")
     for r in rows:
@@ -245,6 +232,15 @@ def format_table(
                 f"{r['rot_mean']:6.2f} {100 * r['not_measured']:5.1f}"
             )
     return "\n".join(lines)
+
+
+def _event_share(rows: list[dict[str, Any]]) -> str:
+    """Events within +-2 frames over all scenes' true events ("-" without events)."""
+    total = sum(r["events"] for r in rows)
+    if not total:
+        return "-"
+    hits = sum(r["events_ok"] * r["events"] for r in rows if r["events"])
+    return f"{100 * hits / total:.0f}"
 
 
 def plot_distribution(path: Path, rows: list[dict[str, Any]], names: list[str]) -> Path:

@@ -494,13 +494,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--condition", action="append", help="perception: depth condition(s) only (default: all)"
     )
-    p.add_argument("--scenes", type=int, default=10, help="pick-place, gripper-head: how many")
+    p.add_argument(
+        "--suite",
+        choices=["fixed", "randomized"],
+        default="fixed",
+        help="perception, pick-place: the 6 fixed bench scenes (default) or fresh randomized "
+        "scenes (`tcidm render --scene randomized`), seeds drawn per run unless --first-seed",
+    )
+    p.add_argument(
+        "--scenes",
+        type=int,
+        help="pick-place, gripper-head: how many (default 10); perception --suite randomized: "
+        "scenes per condition (default 6)",
+    )
     p.add_argument(
         "--first-seed",
         type=int,
-        default=1000,
-        help="pick-place, gripper-head, parallel: seed of the first scene (>= 1000: held out from "
-        "training)",
+        help="pick-place, gripper-head, parallel: seed of the first scene (default 1000; >= 1000: "
+        "held out from training); randomized suites: default drawn from the clock",
+    )
+    p.add_argument(
+        "--workers", type=int, help="randomized suites: scenes run at once (default: all cores)"
     )
     p.add_argument(
         "--cache",
@@ -509,7 +523,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--hand", action="append", help="retarget: hand plugin(s) (default: all)")
     p.add_argument("--episodes", type=int, default=12, help="parallel: episodes per mode")
-    p.add_argument("--address", help="parallel: join this Ray cluster (default: a local Ray)")
+    p.add_argument(
+        "--address", help="parallel, randomized suites: join this Ray cluster (default: local)"
+    )
     p.add_argument("--repeats", type=int, default=2, help="parallel: timed runs per worker count")
     p.add_argument("--poses", type=int, default=500, help="retarget: held-out poses")
     p.set_defaults(func=cmd_bench)

@@ -60,7 +60,7 @@ def test_tool_plan_json_matches_the_design_contract(tmp_path: Path) -> None:
     obj = json.loads(_two_tool_plan().save(tmp_path).read_text())
     assert set(obj) == {"fps", "times", "tools"}
     tool = obj["tools"][1]
-    assert set(tool) == {"name", "T_base_tcp", "valid", "residual_m", "effector"}
+    assert set(tool) == {"name", "T_base_tcp", "valid", "residual_m", "status", "effector"}
     assert tool["effector"]["type"] == "gripper"
     assert np.asarray(tool["T_base_tcp"]).shape == (len(obj["times"]), 4, 4)
 

@@ -33,6 +33,7 @@ DEPTH_MAX_M = 20.0
 RELATIVE_KINDS = ("depth", "disparity")
 """What a bundle's relative depth can be affine in (meta.json `relative_kind`)."""
 
+
 @dataclass(frozen=True)
 class PlanBundle:
     """A loaded bundle. `frames` (N, H, W, 3) uint8 RGB; depths in metres (0 = invalid)."""

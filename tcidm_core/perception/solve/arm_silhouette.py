@@ -572,12 +572,14 @@ class ArmSilhouetteRefiner:
         q_prior: np.ndarray,
         prior_info: np.ndarray,
         depth: DepthMeasurement | None = None,
+        tool_lines: bool = True,
     ) -> np.ndarray:
         """Gauss-Newton on the arm's joints (rad), and on the effector's opening from `level`
         (fractional; also its prior) when `opening_sd_m` is set: contour lines read in
         `frame`, tool tracks (M, 2 px) on their anchors (M, 3, TCP frame), weighed by `line_info`
         against the prediction `q_prior` with information `prior_info` (n, n) rad^-2, and this
-        frame's `depth` as a measurement of the arm's surface (`depth_term.py`). Sets `info`
+        frame's `depth` as a measurement of the arm's surface (`depth_term.py`); without
+        `tool_lines` the tool's own lines are left out (it is not seen). Sets `info`
         (the joints' information, the opening marginalised), `seen` and `opening` (level)."""
         o = self.options
         sig = o.lines.track_sigma_px * self.scale
@@ -612,8 +614,11 @@ class ArmSilhouetteRefiner:
             if o.robust_steps is not None:
                 w = w * huber_weights(r, o.robust_steps * step)
             agree = w * (np.abs(r) < 1.5 * step)
+            on_tool = self.arm.tool_body[lines.body]
             self.agreement = float(agree.sum())
-            self.tool_agreement = float(agree[self.arm.tool_body[lines.body]].sum())
+            self.tool_agreement = float(agree[on_tool].sum())
+            if not tool_lines:
+                w = np.where(on_tool, 0.0, w)
             A = (J * w[:, None]).T @ J
             b = (J * w[:, None]).T @ r
             if anchors_tcp.shape[0]:
@@ -752,11 +757,25 @@ class ArmSilhouetteRefiner:
             self.status = "reacquired" if lost else "measured"
             self.tool_weight += 0.1 * (self.tool_agreement - self.tool_weight)
             self.q_measured = q.copy()
-        else:
+        else:  # the tool is not seen: its lines carry nothing, the links still place the arm
             self.status = "extrapolated"
+            self.opening = opening0
+            q = self.fit(
+                q_pred,
+                opening0,
+                frame,
+                uv[:0],
+                tracker.anchor[:0],
+                q_pred,
+                info_pred,
+                depth,
+                tool_lines=False,
+            )
         self.arm.set(q, self.opening)
         self.filter.update(q_pred, q, self.options.line_info * self.info if self.seen else None)
-        if not self.seen:
+        if self.status == "reacquired":
+            self.filter.stop(self.options.velocity0_rad_s)
+        elif self.status == "extrapolated":
             self.filter.v *= 0.7  # the motion must not run away unseen
             self.filter.record()
         self.levels.append(self.opening)

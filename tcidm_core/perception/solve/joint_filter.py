@@ -52,6 +52,17 @@ class JointFilter:
         self.P = np.diag(np.r_[np.full(n, position_rad**2), np.full(n, velocity_rad_s**2)])
         self.history = []
 
+    def stop(self, velocity_rad_s: float) -> None:
+        """The joints' velocities back to rest with this standard deviation, their correlation
+        with the positions dropped (after a re-acquisition jump that the velocities must not
+        take for motion); replaces the last record."""
+        n = self.q.size
+        self.v = np.zeros(n)
+        self.P[n:, :] = 0.0
+        self.P[:, n:] = 0.0
+        self.P[n:, n:] = np.eye(n) * velocity_rad_s**2
+        self.record()
+
     def predict(self) -> tuple[np.ndarray, np.ndarray]:
         """The next frame's predicted joints (n,) rad and their information matrix (n, n)
         rad^-2 (the inverse of their predicted covariance)."""
