@@ -270,6 +270,8 @@ def cmd_render(args: argparse.Namespace) -> int:
         max_frames=args.frames,
         gripper_texture=args.texture,
         occluder=args.occluder,
+        scene=args.scene,
+        distractor_colour=args.distractor_colour,
         **depth_fields(args.depth_error, args.depth_kind, args.relative_depth),
         vary_aperture=args.vary_aperture,
     )
@@ -382,8 +384,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="draws task, camera, lights, textures")
     p.add_argument("--out", required=True, help="bundle folder")
     p.add_argument("--size", default="640x480", help="WIDTHxHEIGHT in pixels (default 640x480)")
-    p.add_argument("--texture", choices=["dark", "textured"], default="dark", help="gripper look")
-    p.add_argument("--occluder", action="store_true", help="a pole hides part of the gripper")
+    p.add_argument(
+        "--scene",
+        choices=("demo", "randomized"),
+        default="demo",
+        help="scene family (default demo)",
+    )
+    p.add_argument(
+        "--texture",
+        choices=("stock", "dark", "light", "textured"),
+        help="gripper look (default: by seed)",
+    )
+    p.add_argument(
+        "--occluder",
+        action=argparse.BooleanOptionalAction,
+        help="force poles that hide part of the gripper, or none (default: demo none, "
+        "randomized 0-2 by seed)",
+    )
+    p.add_argument(
+        "--distractor-colour",
+        choices=("gripper",),
+        help="randomized: every distractor in the gripper's colour (default: some of them)",
+    )
     p.add_argument(
         "--relative-depth",
         type=float,

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from mink.lie import SO3
 
 if TYPE_CHECKING:
     from tcidm_core.registry import Registry
@@ -30,6 +31,9 @@ from tcidm_core.tool_plan import ToolPlan
 CUBE_HALF_M = 0.025
 LIFT_CHECK_M = 0.05
 SUCCESS_RADIUS_M = 0.02
+FACE_TURN_S = 3.0
+FACE_HOLD_S = 0.5
+"""Face-on motions: seconds to turn from the lift to face the camera (and back), and to hold."""
 R_TOP_DOWN = np.diag([1.0, -1.0, -1.0])
 """TCP orientation for a top-down grasp: approach (+z) points down, fingers close along world y."""
 
@@ -53,6 +57,15 @@ class PickPlaceTask:
     more at the start): training renders see apertures with no object between the fingers."""
     release_dwell_s: float = 0.0
     """Extra time (s) the opened gripper stays around the placed cube before it rises."""
+    carry_tilt_axis_rad: float = 0.0
+    """Azimuth (rad, in the table plane from world x) of the axis of `carry_tilt_rad`."""
+    face_dir: tuple[float, float, float] | None = None
+    """If set, half way through the transport the approach axis (TCP +z) turns to this unit
+    vector (base frame, e.g. towards a camera) at height `face_z_m`, rolled by `face_roll_rad`
+    about it, in `FACE_TURN_S`, holds for `FACE_HOLD_S` and turns back in `FACE_TURN_S` to above
+    the target; `carry_tilt_rad` is then unused."""
+    face_roll_rad: float = 0.0
+    face_z_m: float = 0.3
 
 
 def pick_place_plan(embodiment: Embodiment, task: PickPlaceTask, tool: str = "gripper") -> ToolPlan:
@@ -63,11 +76,13 @@ def pick_place_plan(embodiment: Embodiment, task: PickPlaceTask, tool: str = "gr
     T_home = embodiment.fk(embodiment.home_q)[tool]
 
     def pose(x: float, y: float, z: float, yaw: float, tilt: float = 0.0) -> np.ndarray:
-        c, s = np.cos(yaw), np.sin(yaw)
         ct, st = np.cos(tilt), np.sin(tilt)
         R_tilt = np.array([[1, 0, 0], [0, ct, -st], [0, st, ct]])
+        if task.carry_tilt_axis_rad != 0.0:  # tilt about a horizontal axis at that azimuth
+            R_axis = _yaw_matrix(task.carry_tilt_axis_rad)
+            R_tilt = R_axis @ R_tilt @ R_axis.T
         T = np.eye(4)
-        T[:3, :3] = R_tilt @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) @ R_TOP_DOWN
+        T[:3, :3] = R_tilt @ _yaw_matrix(yaw) @ R_TOP_DOWN
         T[:3, 3] = [x, y, z]
         return T
 
@@ -94,7 +109,16 @@ def pick_place_plan(embodiment: Embodiment, task: PickPlaceTask, tool: str = "gr
         Keyframe(t0 + 3.5, pose(cx, cy, z_grasp, a), open_m),
         Keyframe(t0 + 4.2, pose(cx, cy, z_grasp, a), closed_m),
         Keyframe(t0 + 5.4, pose(cx, cy, z_lift, a), closed_m),
-        Keyframe(t0 + 6.3, pose(mx, my, z_lift + 0.03, (a + b) / 2, task.carry_tilt_rad), closed_m),
+    ]
+    if task.face_dir is None:
+        mid = pose(mx, my, z_lift + 0.03, (a + b) / 2, task.carry_tilt_rad)
+        keys += [Keyframe(t0 + 6.3, mid, closed_m)]
+    else:
+        mid = _face_pose(pose(mx, my, task.face_z_m, (a + b) / 2), task)
+        t_face = t0 + 5.4 + FACE_TURN_S
+        keys += [Keyframe(t_face, mid, closed_m), Keyframe(t_face + FACE_HOLD_S, mid, closed_m)]
+        t0 = t_face + FACE_HOLD_S + FACE_TURN_S - 7.2  # as long to turn back above the target
+    keys += [
         Keyframe(t0 + 7.2, pose(tx, ty, z_lift, b), closed_m),
         Keyframe(t0 + 8.4, pose(tx, ty, z_place, b), closed_m),
         Keyframe(t0 + 9.0, pose(tx, ty, z_place, b), open_m),
@@ -105,6 +129,26 @@ def pick_place_plan(embodiment: Embodiment, task: PickPlaceTask, tool: str = "gr
     return ToolPlan.single(
         tool, times, poses, GripperState.from_metres(aperture_m, stroke), fps=task.fps
     )
+
+
+def _yaw_matrix(yaw_rad: float) -> np.ndarray:
+    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _face_pose(T_top_down: np.ndarray, task: PickPlaceTask) -> np.ndarray:
+    """`T_top_down` turned by the smallest rotation that takes its approach axis (+z) onto
+    `task.face_dir`, then rolled by `task.face_roll_rad` about that axis."""
+    assert task.face_dir is not None
+    z_from = T_top_down[:3, 2]
+    z_to = np.asarray(task.face_dir, dtype=float) / np.linalg.norm(task.face_dir)
+    axis = np.cross(z_from, z_to)
+    angle = np.arctan2(np.linalg.norm(axis), float(z_from @ z_to))
+    turn = SO3.exp(axis / max(np.linalg.norm(axis), 1e-12) * angle)
+    roll = SO3.exp(z_to * task.face_roll_rad)
+    T = T_top_down.copy()
+    T[:3, :3] = (roll @ turn).as_matrix() @ T_top_down[:3, :3]
+    return T
 
 
 @dataclass

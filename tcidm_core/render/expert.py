@@ -111,6 +111,16 @@ def expert_motion(
     raise TcidmError(f"render: no reachable pick-and-place task for {embodiment.name} in {tries}")
 
 
+def solve_task(
+    embodiment: Embodiment, tool: str, task: PickPlaceTask, options: RenderOptions
+) -> tuple[ExpertMotion, JointPlan]:
+    """The expert motion of `task` over the clip, and the joint plan of the whole task."""
+    plan = pick_place_plan(embodiment, task, tool=tool)
+    frames = clip_frames(plan.times, options)
+    full = embodiment.solve(plan)
+    return ExpertMotion(tool, task, plan, _head(full, int(frames[-1]) + 1), frames), full
+
+
 def _head(plan: JointPlan, n: int) -> JointPlan:
     return JointPlan(
         times=plan.times[:n],

@@ -73,7 +73,12 @@ def plan_scene(
     camera_tries: int = 200,
     occluder_tries: int = 60,
 ) -> Layout:
-    """Draw the task, scene, camera and occluder for `options.seed` and check them (see module)."""
+    """Draw the task, scene, camera and occluder for `options.seed` and check them (see module;
+    the randomized family: `random_layout.plan_randomized`)."""
+    if options.scene == "randomized":
+        from tcidm_core.render.random_layout import plan_randomized  # it builds on this module
+
+        return plan_randomized(embodiment, options)
     rngs = streams(options.seed)
     motion = expert_motion(embodiment, rngs["task"], options)
     scene_rng = rngs["scene"]
@@ -81,7 +86,7 @@ def plan_scene(
     if table == "auto":
         table = str(scene_rng.choice(["wood", "random"]))
     lighting = sample_lighting(scene_rng)
-    distractors = sample_distractors(scene_rng, motion.task, options.distractors)
+    distractors = sample_distractors(scene_rng, motion.task, options.distractor_range)
     texture_seed = int(scene_rng.integers(2**31))
     path = motion.tcp_path()
     centre = 0.5 * (path.min(axis=0) + path.max(axis=0)) + [0.0, 0.0, 0.05]
@@ -92,17 +97,16 @@ def plan_scene(
         camera_params={},
         lighting=lighting,
         distractors=distractors,
-        gripper_texture=options.gripper_texture,
+        gripper_texture=options.gripper_texture or "dark",
         table_texture=table,
         texture_seed=texture_seed,
     )
     # The kinematic check model: same geometry, plain materials, an occluder parked far away.
-    parked = Occluder((0, 0, -10), (0, 0, -9.5), 0.01, (0, 0, 0, 1)) if options.occluder else None
     check_spec = build_spec(
         embodiment,
         motion.tool,
         replace(variation, gripper_texture="dark", table_texture="plain"),
-        occluder=parked,
+        occluders=[PARKED] if options.occluder else [],
     )
     model = check_spec.compile()
     geoms = tool_geom_ids(model, embodiment, motion.tool)
@@ -125,6 +129,10 @@ def plan_scene(
     finally:
         view.close()
     return Layout(motion, variation, motion.frames[local], fractions, rngs["depth"])
+
+
+PARKED = Occluder((0, 0, -10), (0, 0, -9.5), 0.01, (0, 0, 0, 1))
+"""An occluder out of sight, the place holder of check models (`ToolView.set_capsule` moves it)."""
 
 
 def _fractions(
@@ -153,28 +161,53 @@ def _draw_camera(
     rng: np.random.Generator,
     tries: int,
 ) -> tuple[PinholeCamera, dict[str, float], np.ndarray]:
-    path = motion.tcp_path()
-    margin_px = max(2, int(MARGIN * view.width))
-    min_area = MIN_TOOL_AREA * view.width * view.height
     robot = _robot_points(view, adr, motion, local)
     for _ in range(tries):
         camera, params = sample_camera(rng, centre, options.width, options.height)
-        eye = camera.T_base_camera[:3, 3]
-        if np.linalg.norm(robot - eye, axis=1).min() < CAMERA_CLEARANCE_M:
-            continue
-        uv, z = camera.project(path)
-        lo = np.array([0.08 * camera.width, 0.08 * camera.height])
-        hi = np.array([0.92 * camera.width, 0.92 * camera.height])
-        if np.any(z < 0.2) or np.any(uv < lo) or np.any(uv > hi):
-            continue  # the TCP path leaves the image: no need to render
-        view.set_camera(*camera.mujoco_pose(), camera.fovy_deg)
-        fractions, inside, area = _fractions(view, adr, motion, local, margin_px)
-        if inside and area >= min_area and fractions.min() >= MIN_VISIBLE:
+        fractions = check_camera(view, adr, motion, local, camera, robot, MIN_VISIBLE)
+        if fractions is not None:
             return camera, params, fractions
     raise TcidmError(
         f"render: no camera out of {tries} keeps the tool in view over the clip (seed "
         f"{options.seed}); try a shorter clip or another seed"
     )
+
+
+def check_camera(
+    view: ToolView,
+    adr: np.ndarray,
+    motion: ExpertMotion,
+    local: np.ndarray,
+    camera: PinholeCamera,
+    robot: np.ndarray,
+    min_visible: float,
+    min_visible_frame0: float = 0.0,
+) -> np.ndarray | None:
+    """The visible fractions of the tool at the check frames `local` if `camera` passes the
+    camera checks (module) with at least `min_visible` visible in each and `min_visible_frame0`
+    in frame 0, else None. `robot`: `_robot_points` (m, base frame)."""
+    eye = camera.T_base_camera[:3, 3]
+    if np.linalg.norm(robot - eye, axis=1).min() < CAMERA_CLEARANCE_M:
+        return None
+    if not path_in_view(camera, motion.tcp_path()):
+        return None  # the TCP path leaves the image: no need to render
+    view.set_camera(*camera.mujoco_pose(), camera.fovy_deg)
+    margin_px = max(2, int(MARGIN * view.width))
+    fractions, inside, area = _fractions(view, adr, motion, local, margin_px)
+    if not inside or area < MIN_TOOL_AREA * view.width * view.height:
+        return None
+    if fractions.min() < min_visible or fractions[0] < min_visible_frame0:
+        return None
+    return fractions
+
+
+def path_in_view(camera: PinholeCamera, path_m: np.ndarray) -> bool:
+    """Whether the TCP path (N x 3, m, base frame) stays 0.2 m in front of the camera and in
+    the middle 84 % of the image in both directions."""
+    uv, z = camera.project(path_m)
+    lo = np.array([0.08 * camera.width, 0.08 * camera.height])
+    hi = np.array([0.92 * camera.width, 0.92 * camera.height])
+    return not (np.any(z < 0.2) or np.any(uv < lo) or np.any(uv > hi))
 
 
 def _draw_occluder(
@@ -185,9 +218,12 @@ def _draw_occluder(
     camera: PinholeCamera,
     rng: np.random.Generator,
     tries: int,
+    name: str = OCCLUDER,
+    radius_m: tuple[float, float] = (0.006, 0.015),
 ) -> tuple[Occluder, np.ndarray, np.ndarray]:
     """Aim at the tool (TCP to 8 cm above it) in the frames whose TCP is drawn farthest from
-    its frame-0 pixel; in the second half of the tries, frame 0 may lose up to half of the tool."""
+    its frame-0 pixel; in the second half of the tries, frame 0 may lose up to half of the tool.
+    Moves capsule `name` of the view's model; the other capsules stay where they are."""
     T = motion.tool_plan.tool(motion.tool).T_base_tcp[motion.frames]
     uv, _ = camera.project(T[:, :3, 3])
     shift_px = np.linalg.norm(uv - uv[0], axis=1)
@@ -197,17 +233,22 @@ def _draw_occluder(
     for attempt in range(tries):
         aim = int(far[rng.integers(far.size)])
         point = T[aim, :3, 3] - rng.uniform(0.0, 0.08) * T[aim, :3, 2]
-        occ = sample_occluder(rng, camera, point)
+        occ = sample_occluder(rng, camera, point, radius_m)
         p0, p1 = np.array(occ.p0_m), np.array(occ.p1_m)
         if min(p0[2], p1[2]) < 0.01:
             continue  # would pierce the table
         if _segment_distance(p0, p1, robot).min() < CLEARANCE_M + occ.radius_m:
             continue
-        view.set_capsule(OCCLUDER, p0, p1, occ.radius_m)
+        view.set_capsule(name, p0, p1, occ.radius_m)
         frames = np.union1d(local, [aim])
-        fractions, _, _ = _fractions(view, adr, motion, frames, margin_px)
         frame0_min = MIN_VISIBLE_FRAME0 if attempt < tries // 2 else RELAXED_VISIBLE_FRAME0
-        if fractions[0] >= frame0_min and fractions.min() <= MAX_VISIBLE_OCCLUDED:
+        # Frame 0 first: most tries fail there, and need not render the other frames.
+        first, _, _ = _fractions(view, adr, motion, frames[:1], margin_px)
+        if first[0] < frame0_min:
+            continue
+        rest, _, _ = _fractions(view, adr, motion, frames[1:], margin_px)
+        fractions = np.concatenate([first, rest])
+        if fractions.min() <= MAX_VISIBLE_OCCLUDED:
             return occ, frames, fractions
     raise TcidmError(
         f"render: no occluder out of {tries} hides part of the tool without hiding it in frame 0"

@@ -8,10 +8,12 @@ from typing import Any, Literal
 from tcidm_core.errors import ConfigError
 from tcidm_core.render.relative_depth import DepthModel, RelativeKind
 
-GripperTexture = Literal["dark", "textured"]
-TableTexture = Literal["auto", "wood", "random", "plain"]
-GRIPPER_TEXTURES = ("dark", "textured")
-TABLE_TEXTURES = ("auto", "wood", "random", "plain")
+GripperTexture = Literal["dark", "textured", "stock", "light"]
+TableTexture = Literal["auto", "wood", "random", "plain", "noise", "checker", "photo"]
+GRIPPER_TEXTURES = ("dark", "textured", "stock", "light")
+TABLE_TEXTURES = ("auto", "wood", "random", "plain", "noise", "checker", "photo")
+SCENES = ("demo", "randomized")
+DISTRACTOR_COLOURS = ("gripper",)
 
 
 @dataclass(frozen=True)
@@ -21,11 +23,19 @@ class RenderOptions:
     Clip: frames of the expert plan from `start_s` for `duration_s` seconds (None: to the end),
     at most `max_frames` frames (None: no limit). Resolution in pixels.
 
-    Scene: `gripper_texture` "dark" keeps the plugin's texture-poor materials (a real 2F-85 is
-    dark grey), "textured" paints the tool with a random high-contrast pattern; `table_texture`
-    "auto" picks wood or random by seed; `occluder` adds a thin static pole that hides part of the
-    tool in some frames (never most of it in frame 0); `distractors` is the (min, max) number of
-    static boxes on the table.
+    Scene family `scene`: "demo" (the original scenes) or "randomized" (`render.randomized`:
+    wider cameras, 1-4 coloured lights, table and floor textures, boxes, cylinders and spheres,
+    0-2 occluder bars, gripper looks, turned and face-on motions). None below = drawn by seed.
+
+    Scene: `gripper_texture` "stock" keeps the plugin's texture-poor materials (a real 2F-85 is
+    dark grey), "dark" / "light" paint the tool's geoms near-black / light grey (in "demo",
+    "dark" and None mean "stock", as before), "textured" paints a random high-contrast pattern;
+    `table_texture` "auto" draws one by seed (demo: wood or random); `occluder` True adds a
+    static pole (randomized: 1-2 bars) that hides part of the tool in some frames (never most of
+    it in frame 0), False none, None: demo none, randomized 0-2; `distractors` is the (min, max)
+    number of static objects on the table (None: demo 1-3, randomized 3-6);
+    `distractor_colour` "gripper" gives every distractor the gripper's colour (randomized; None:
+    some of them).
 
     Relative depth (`relative_depth`: write `depth/000000.npy ...`): per frame
     ``rel_t = s_t * (blur(D_t) * (1 + noise * n)) + d_t`` with an unknown base scale and shift,
@@ -52,10 +62,12 @@ class RenderOptions:
     start_s: float = 0.0
     duration_s: float | None = None
     max_frames: int | None = None
-    gripper_texture: GripperTexture = "dark"
+    gripper_texture: GripperTexture | None = None
     table_texture: TableTexture = "auto"
-    occluder: bool = False
-    distractors: tuple[int, int] = (1, 3)
+    occluder: bool | None = None
+    distractors: tuple[int, int] | None = None
+    scene: Literal["demo", "randomized"] = "demo"
+    distractor_colour: Literal["gripper"] | None = None
     relative_depth: bool = False
     flicker: float = 0.005
     drift: float = 0.03
@@ -81,10 +93,15 @@ class RenderOptions:
             raise ConfigError(
                 f"render size {self.width}x{self.height}: expected 16..1920 x 16..1080 pixels"
             )
-        if self.gripper_texture not in GRIPPER_TEXTURES:
-            raise ConfigError(
-                f"gripper_texture {self.gripper_texture!r}: expected one of {GRIPPER_TEXTURES}"
-            )
+        for name, valid in (
+            ("scene", SCENES),
+            ("gripper_texture", (*GRIPPER_TEXTURES, None)),
+            ("distractor_colour", (*DISTRACTOR_COLOURS, None)),
+        ):
+            if getattr(self, name) not in valid:
+                raise ConfigError(f"{name} {getattr(self, name)!r}: expected one of {valid}")
+        if self.scene == "demo" and self.distractor_colour is not None:
+            raise ConfigError("distractor_colour: only the 'randomized' scene draws its colours")
         if self.table_texture not in TABLE_TEXTURES:
             raise ConfigError(
                 f"table_texture {self.table_texture!r}: expected one of {TABLE_TEXTURES}"
@@ -96,7 +113,7 @@ class RenderOptions:
             )
         if self.max_frames is not None and self.max_frames < 1:
             raise ConfigError(f"max_frames {self.max_frames}: expected at least 1 frame")
-        lo, hi = self.distractors
+        lo, hi = self.distractors or (0, 0)
         if not 0 <= lo <= hi <= 6:
             raise ConfigError(f"distractors {self.distractors}: expected 0 <= min <= max <= 6")
         if self.far_m <= 0:
@@ -125,3 +142,8 @@ class RenderOptions:
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
+
+    @property
+    def distractor_range(self) -> tuple[int, int]:
+        """(min, max) distractors: the option, or the scene family's default."""
+        return self.distractors or ((1, 3) if self.scene == "demo" else (3, 6))

@@ -7,7 +7,8 @@ Positions in metres, angles in degrees where the name says `_deg`. Sampling func
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import mujoco
@@ -20,6 +21,9 @@ from tcidm_core.errors import TcidmError
 from tcidm_core.render.textures import (
     add_texture_material,
     blob_texture,
+    checker_texture,
+    noise_texture,
+    photo_texture,
     random_texture,
     rgb_from_hsv,
     wood_texture,
@@ -29,19 +33,36 @@ from tcidm_core.sim.scene import TABLE_CENTER_XY, TABLE_SIZE_XY, Box, Marker, co
 CAMERA = "render"
 """Name of the bundle camera in the rendered model."""
 OCCLUDER = "occluder"
+SURFACE_TEXTURES = {
+    "wood": wood_texture,
+    "random": random_texture,
+    "noise": noise_texture,
+    "checker": checker_texture,
+    "photo": photo_texture,
+}
 VISIBLE_GROUPS = 3
 """MuJoCo renders geom groups 0-2 by default; higher groups (collision geoms) stay hidden."""
 
 
 @dataclass(frozen=True)
+class Lamp:
+    """A directional light shining along `dir` (unit vector, base frame) with colour `diffuse`."""
+
+    dir: tuple[float, float, float]
+    diffuse: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
 class Lighting:
-    """Key light (shadows) from `key_dir` (unit vector, towards the scene), a fill light, headlight."""
+    """Key light (shadows) from `key_dir` (unit vector, towards the scene), a fill light (off at
+    0), headlight, and `extra` directional lights without shadows."""
 
     key_dir: tuple[float, float, float]
     key_diffuse: tuple[float, float, float]
     fill_diffuse: float
     ambient: float
     headlight: float
+    extra: tuple[Lamp, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -67,8 +88,32 @@ class SceneVariation:
     table_texture: str
     texture_seed: int
     occluder: Occluder | None = None
+    family: str = "demo"
+    """Scene family (`RenderOptions.scene`); the fields below are the randomized family's."""
+    more_occluders: tuple[Occluder, ...] = ()
+    floor_texture: str | None = None
+    gripper_rgb: tuple[float, float, float] | None = None
+    """Paint of the "dark" / "light" gripper looks (None: the plugin's materials or texture)."""
+    draws: dict[str, Any] = field(default_factory=dict)
+    """What else was drawn or measured while drawing (face-on angle, re-draws), for the record."""
+
+    @property
+    def occluders(self) -> tuple[Occluder, ...]:
+        return ((self.occluder,) if self.occluder else ()) + self.more_occluders
 
     def to_json(self) -> dict[str, Any]:
+        scene = self._demo_json()
+        if self.family != "demo":
+            scene.update(
+                family=self.family,
+                occluders=[asdict(o) for o in self.occluders],
+                floor_texture=self.floor_texture,
+                gripper_rgb=self.gripper_rgb,
+                **self.draws,
+            )
+        return scene
+
+    def _demo_json(self) -> dict[str, Any]:
         return {
             "task": asdict(self.task),
             "camera": {
@@ -76,7 +121,9 @@ class SceneVariation:
                 "K": self.camera.K.tolist(),
                 "T_base_camera": self.camera.T_base_camera.tolist(),
             },
-            "lighting": asdict(self.lighting),
+            "lighting": {  # (the demo's lighting has no extra lamps: its JSON is as before)
+                k: v for k, v in asdict(self.lighting).items() if k != "extra" or v
+            },
             "distractors": [asdict(b) for b in self.distractors],
             "gripper_texture": self.gripper_texture,
             "table_texture": self.table_texture,
@@ -145,18 +192,22 @@ def sample_distractors(
 
 
 def sample_camera(
-    rng: np.random.Generator, centre_m: np.ndarray, width: int, height: int
+    rng: np.random.Generator,
+    centre_m: np.ndarray,
+    width: int,
+    height: int,
+    elevation_deg: tuple[float, float] = (15.0, 60.0),
 ) -> tuple[PinholeCamera, dict[str, float]]:
     """A camera 0.7-1.4 m from `centre_m`, looking at it (+- 3 cm), fovy 40-65 deg.
 
     Azimuth 0 is in front of the robot (camera on the +x side looking back at the base), within
-    +-75 deg (beyond, the arm's elbow comes between); elevation 15-60 deg above the horizontal, so
-    the camera stays above the table.
+    +-75 deg (beyond, the arm's elbow comes between); elevation in `elevation_deg` above the
+    horizontal (the demo's 15-60 deg), so the camera stays above the table.
     """
     params = {
         "distance_m": float(rng.uniform(0.7, 1.4)),
         "azimuth_deg": float(rng.uniform(-75.0, 75.0)),
-        "elevation_deg": float(rng.uniform(15.0, 60.0)),
+        "elevation_deg": float(rng.uniform(*elevation_deg)),
         "fovy_deg": float(rng.uniform(40.0, 65.0)),
     }
     az, el = np.deg2rad(params["azimuth_deg"]), np.deg2rad(params["elevation_deg"])
@@ -169,9 +220,12 @@ def sample_camera(
 
 
 def sample_occluder(
-    rng: np.random.Generator, camera: PinholeCamera, point_m: np.ndarray
+    rng: np.random.Generator,
+    camera: PinholeCamera,
+    point_m: np.ndarray,
+    radius_m: tuple[float, float] = (0.006, 0.015),
 ) -> Occluder:
-    """A pole (radius 6-15 mm, 0.5 m long) across the line of sight to `point_m` (base frame).
+    """A pole (radius in `radius_m`, 0.5 m long) across the line of sight to `point_m` (base).
 
     Its centre lies 25-50 % of the way from the point to the camera; its axis is perpendicular
     to that line of sight at a random angle in the image.
@@ -191,7 +245,7 @@ def sample_occluder(
     return Occluder(
         p0_m=tuple(float(v) for v in centre - half * axis),  # type: ignore[arg-type]
         p1_m=tuple(float(v) for v in centre + half * axis),  # type: ignore[arg-type]
-        radius_m=float(rng.uniform(0.006, 0.015)),
+        radius_m=float(rng.uniform(*radius_m)),
         rgba=(float(colour[0]), float(colour[1]), float(colour[2]), 1.0),
     )
 
@@ -230,10 +284,10 @@ def build_spec(
     tool: str,
     variation: SceneVariation,
     camera: PinholeCamera | None = None,
-    occluder: Occluder | None = None,
+    occluders: Sequence[Occluder] | None = None,
 ) -> mujoco.MjSpec:
     """The embodiment's own MJCF in the varied scene, with camera `render` (default: the
-    variation's camera) and the occluder (default: the variation's, if any).
+    variation's camera) and capsules `occluder`, `occluder1` ... (default: the variation's).
 
     The key light's shadow map has 1024 px for images up to 300 px high, else 2048 (on CPU Mesa
     it is most of an RGB frame's cost)."""
@@ -261,29 +315,62 @@ def build_spec(
     _light(spec, variation, shadow_px=1024 if camera.height <= 300 else 2048)
     _sky(spec, variation.lighting)
     rng = np.random.default_rng(variation.texture_seed)
-    if variation.table_texture != "plain":
-        image = wood_texture(rng) if variation.table_texture == "wood" else random_texture(rng)
-        material = add_texture_material(
-            spec, "render_table_mat", image, specular=0.15, shininess=0.2
-        )
-        table = spec.geom("table")
-        table.material = material
-        table.rgba = [1.0, 1.0, 1.0, 1.0]
+    if variation.family == "demo":
+        if variation.table_texture != "plain":
+            image = SURFACE_TEXTURES[variation.table_texture](rng)
+            material = add_texture_material(
+                spec, "render_table_mat", image, specular=0.15, shininess=0.2
+            )
+            table = spec.geom("table")
+            table.material = material
+            table.rgba = [1.0, 1.0, 1.0, 1.0]
+    else:
+        _surface(spec, "table", variation.table_texture, rng, (1.0, 1.0))
+        _surface(spec, "floor", variation.floor_texture or "plain", rng, (4.0, 4.0))
     if variation.gripper_texture == "textured":
         _texture_tool(spec, embodiment, tool, blob_texture(rng))
-    occluder = occluder if occluder is not None else variation.occluder
-    if occluder is not None:
+    elif variation.gripper_rgb is not None:
+        matte = variation.gripper_texture == "dark"
+        _paint_tool(spec, embodiment, tool, variation.gripper_rgb, 0.1 if matte else 0.35)
+    occluders = variation.occluders if occluders is None else occluders
+    for i, occ in enumerate(occluders):
         spec.worldbody.add_geom(
-            name=OCCLUDER,
+            name=OCCLUDER if i == 0 else f"{OCCLUDER}{i}",
             type=mujoco.mjtGeom.mjGEOM_CAPSULE,
-            fromto=[*occluder.p0_m, *occluder.p1_m],
-            size=[occluder.radius_m, 0, 0],
-            rgba=list(occluder.rgba),
+            fromto=[*occ.p0_m, *occ.p1_m],
+            size=[occ.radius_m, 0, 0],
+            rgba=list(occ.rgba),
             contype=0,
             conaffinity=0,
         )
     camera.add_to_spec(spec, CAMERA)
     return spec
+
+
+def _surface(
+    spec: mujoco.MjSpec,
+    geom_name: str,
+    kind: str,
+    rng: np.random.Generator,
+    texrepeat: tuple[float, float],
+) -> None:
+    """Give geom `geom_name` a random plain colour or a texture from `SURFACE_TEXTURES`."""
+    geom = spec.geom(geom_name)
+    if kind == "plain":
+        colour = rgb_from_hsv(rng.random(), rng.uniform(0.0, 0.6), rng.uniform(0.2, 0.85))
+        geom.material = ""
+        geom.rgba = [*(float(c) for c in colour), 1.0]
+        return
+    image = SURFACE_TEXTURES[kind](rng)
+    geom.material = add_texture_material(
+        spec,
+        f"render_{geom_name}_mat",
+        image,
+        texrepeat=texrepeat,
+        specular=float(rng.uniform(0.05, 0.4)),
+        shininess=float(rng.uniform(0.1, 0.5)),
+    )
+    geom.rgba = [1.0, 1.0, 1.0, 1.0]
 
 
 def _light(spec: mujoco.MjSpec, variation: SceneVariation, shadow_px: int) -> None:
@@ -297,6 +384,17 @@ def _light(spec: mujoco.MjSpec, variation: SceneVariation, shadow_px: int) -> No
     fill = spec.light("fill_light")
     fill.diffuse = [lit.fill_diffuse] * 3
     fill.castshadow = False  # one shadow map: a second one doubles the cost on CPU Mesa
+    fill.active = lit.fill_diffuse > 0
+    for i, lamp in enumerate(lit.extra):
+        spec.worldbody.add_light(
+            name=f"render_lamp{i}",
+            type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
+            dir=list(lamp.dir),
+            pos=list(centre - 2.5 * np.asarray(lamp.dir)),
+            diffuse=list(lamp.diffuse),
+            specular=[0.2, 0.2, 0.2],
+            castshadow=False,
+        )
     spec.visual.headlight.ambient = [lit.ambient] * 3
     spec.visual.headlight.diffuse = [lit.headlight] * 3
     spec.visual.quality.shadowsize = shadow_px
@@ -317,6 +415,30 @@ def _sky(spec: mujoco.MjSpec, lighting: Lighting) -> None:
     )
 
 
+def _tool_geoms(spec: mujoco.MjSpec, embodiment: Embodiment, tool: str) -> list[Any]:
+    """The visible geoms (groups 0-2) of the tool's subtree in `spec`."""
+    model = spec.compile()
+    root = model.body(tool_root_body(model, embodiment, tool)).name
+    geoms = spec.body(root).find_all(mujoco.mjtObj.mjOBJ_GEOM)
+    return [g for g in geoms if g.group < VISIBLE_GROUPS]
+
+
+def _paint_tool(
+    spec: mujoco.MjSpec,
+    embodiment: Embodiment,
+    tool: str,
+    rgb: tuple[float, float, float],
+    specular: float,
+) -> None:
+    """One untextured material of colour `rgb` on all the tool's visible geoms."""
+    spec.add_material(
+        name="render_tool_paint", rgba=[*rgb, 1.0], specular=specular, shininess=specular
+    )
+    for geom in _tool_geoms(spec, embodiment, tool):
+        geom.material = "render_tool_paint"
+        geom.rgba = [0.5, 0.5, 0.5, 1.0]  # MuJoCo's default: the material's colour applies
+
+
 def _texture_tool(
     spec: mujoco.MjSpec, embodiment: Embodiment, tool: str, image: np.ndarray
 ) -> None:
@@ -325,12 +447,10 @@ def _texture_tool(
     A cube texture: every face of every part shows the whole pattern (about four blobs across),
     so each part has both colours; a world-scaled 2D texture would show the same corner of the
     pattern on all the small parts near their origins."""
-    model = spec.compile()
-    root = model.body(tool_root_body(model, embodiment, tool)).name
+    geoms = _tool_geoms(spec, embodiment, tool)
     material = add_texture_material(
         spec, "render_tool_mat", image, kind=mujoco.mjtTexture.mjTEXTURE_CUBE, specular=0.2
     )
-    for geom in spec.body(root).find_all(mujoco.mjtObj.mjOBJ_GEOM):
-        if geom.group < VISIBLE_GROUPS:
-            geom.material = material
-            geom.rgba = [0.5, 0.5, 0.5, 1.0]  # MuJoCo's default: the material's colour applies
+    for geom in geoms:
+        geom.material = material
+        geom.rgba = [0.5, 0.5, 0.5, 1.0]  # MuJoCo's default: the material's colour applies

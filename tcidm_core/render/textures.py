@@ -64,6 +64,49 @@ def random_texture(rng: np.random.Generator, size: int = 256) -> np.ndarray:
     return (img.clip(0.0, 1.0) * 255).astype(np.uint8)
 
 
+def noise_texture(rng: np.random.Generator, size: int = 256) -> np.ndarray:
+    """Two random colours mixed by band-limited noise of random scale and contrast, with grain."""
+    c0 = rgb_from_hsv(rng.random(), rng.uniform(0.0, 0.7), rng.uniform(0.2, 0.9))
+    c1 = rgb_from_hsv(rng.random(), rng.uniform(0.0, 0.7), rng.uniform(0.2, 0.9))
+    field = _smooth_noise(rng, size, int(rng.integers(8, 64)))
+    img = (
+        c0
+        + (c1 - c0) * field[..., None]
+        + rng.normal(0.0, rng.uniform(0.01, 0.06), (size, size, 3))
+    )
+    return (img.clip(0.0, 1.0) * 255).astype(np.uint8)
+
+
+def checker_texture(rng: np.random.Generator, size: int = 256) -> np.ndarray:
+    """A checkerboard of 4-16 squares per side in two random colours (tiles, a chess cloth)."""
+    cells = int(rng.integers(4, 17))
+    c0 = rgb_from_hsv(rng.random(), rng.uniform(0.0, 0.6), rng.uniform(0.1, 0.5))
+    c1 = rgb_from_hsv(rng.random(), rng.uniform(0.0, 0.6), rng.uniform(0.55, 0.95))
+    y, x = np.mgrid[0:size, 0:size] * cells // size
+    img = np.where(((x + y) % 2 == 0)[..., None], c0, c1) + rng.normal(0.0, 0.02, (size, size, 3))
+    return (img.clip(0.0, 1.0) * 255).astype(np.uint8)
+
+
+def photo_texture(rng: np.random.Generator, size: int = 512) -> np.ndarray:
+    """Photo-like clutter: smooth noise at four scales, soft colour blobs and fine grain.
+
+    Not a photograph, but with its statistics' main traits: a falling spectrum (structure at
+    every scale), a few dominant colours in patches, and shading gradients across the image."""
+    base = rgb_from_hsv(rng.random(), rng.uniform(0.1, 0.5), rng.uniform(0.35, 0.75))
+    img = np.broadcast_to(base, (size, size, 3)).copy()
+    for cells, amp in ((3, 0.25), (8, 0.15), (24, 0.08), (96, 0.05)):
+        img *= 1.0 + amp * (2 * _smooth_noise(rng, size, cells)[..., None] - 1)
+    for _ in range(int(rng.integers(4, 12))):
+        colour = rgb_from_hsv(rng.random(), rng.uniform(0.2, 0.9), rng.uniform(0.2, 0.95))
+        blob = _smooth_noise(rng, size, int(rng.integers(3, 10)))
+        mask = (blob > rng.uniform(0.6, 0.85)).astype(np.float64)
+        sigma = rng.uniform(1.0, 6.0) * size / 256
+        weight = np.asarray(cv2.GaussianBlur(mask, (0, 0), sigma), np.float64)[..., None]
+        img = img * (1 - weight) + colour * weight
+    img += rng.normal(0.0, 0.015, img.shape)
+    return (img.clip(0.0, 1.0) * 255).astype(np.uint8)
+
+
 def add_texture_material(
     spec: mujoco.MjSpec,
     name: str,

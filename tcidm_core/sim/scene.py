@@ -15,9 +15,19 @@ TABLE_CENTER_XY = (0.55, 0.0)
 TABLE_SIZE_XY = (0.9, 1.2)
 
 
+SHAPES = {
+    "box": mujoco.mjtGeom.mjGEOM_BOX,
+    "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER,
+    "sphere": mujoco.mjtGeom.mjGEOM_SPHERE,
+}
+
+
 @dataclass(frozen=True)
 class Box:
-    """A box object: half extents (m), position (m), colour; free-floating when `mass_kg` > 0."""
+    """A box object: half extents (m), position (m), colour; free-floating when `mass_kg` > 0.
+
+    `shape` "cylinder" (vertical) uses half_size_m = (radius, radius, half height), "sphere"
+    (r, r, r): the half extents stay the object's bounding box."""
 
     name: str
     half_size_m: tuple[float, float, float]
@@ -26,6 +36,17 @@ class Box:
     mass_kg: float = 0.0
     friction: float = 1.0
     yaw_rad: float = 0.0
+    shape: str = "box"
+
+    @property
+    def geom_size(self) -> list[float]:
+        """MuJoCo's `size` of the geom (box: half extents; cylinder: radius, half height)."""
+        hx, _, hz = self.half_size_m
+        if self.shape == "cylinder":
+            return [hx, hz, 0.0]
+        if self.shape == "sphere":
+            return [hx, 0.0, 0.0]
+        return list(self.half_size_m)
 
 
 @dataclass(frozen=True)
@@ -138,8 +159,8 @@ def compose_scene(
             body.add_freejoint(name=f"{box.name}_free")
             body.add_geom(
                 name=f"{box.name}_geom",
-                type=mujoco.mjtGeom.mjGEOM_BOX,
-                size=list(box.half_size_m),
+                type=SHAPES[box.shape],
+                size=box.geom_size,
                 rgba=list(box.rgba),
                 mass=box.mass_kg,
                 friction=[box.friction, 0.01, 0.001],
@@ -148,8 +169,8 @@ def compose_scene(
         else:
             world.add_geom(
                 name=box.name,
-                type=mujoco.mjtGeom.mjGEOM_BOX,
-                size=list(box.half_size_m),
+                type=SHAPES[box.shape],
+                size=box.geom_size,
                 pos=list(box.pos_m),
                 quat=quat,
                 rgba=list(box.rgba),
