@@ -85,8 +85,13 @@ def test_face_on_plan_turns_the_approach_axis_to_the_given_direction(franka: Emb
 
 
 @pytest.fixture(scope="module")
-def tiny(franka: Embodiment, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return render_bundle(franka, tmp_path_factory.mktemp("scenes") / "b", RenderOptions(**TINY))
+def tiny(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """`tcidm render --scene randomized` with a forced light gripper and no occluder."""
+    out = tmp_path_factory.mktemp("scenes") / "tiny"
+    args = ["render", "--scene", "randomized", "--seed", str(SEED), "--size", "160x120"]
+    args += ["--frames", "10", "--texture", "light", "--no-occluder", "--out", str(out)]
+    assert main(args) == 0
+    return out
 
 
 def test_tiny_randomized_bundle_loads_and_its_ground_truth_says_the_draws(tiny: Path) -> None:
@@ -101,29 +106,30 @@ def test_tiny_randomized_bundle_loads_and_its_ground_truth_says_the_draws(tiny: 
     np.testing.assert_allclose(bundle.camera.T_base_camera, cam["T_base_camera"], atol=1e-12)
     assert 1 <= 1 + len(scene["lighting"].get("extra", [])) <= 4
     assert scene["table_texture"] in rnd.SURFACES and scene["floor_texture"] in rnd.SURFACES
-    assert scene["gripper_texture"] in rnd.GRIPPER_LOOKS
+    assert scene["gripper_texture"] == "light" and min(scene["gripper_rgb"]) >= 0.55
     assert 3 <= len(scene["distractors"]) <= 6 and scene["gripper_coloured_distractors"] >= 1
-    assert len(scene["occluders"]) <= 2 and set(scene["redraws"]) == {"ik", "cube", "view"}
+    assert scene["occluders"] == [] and set(scene["redraws"]) == {"ik", "cube", "view"}
     assert isinstance(scene["face_on"], bool) and "min_facing_angle_deg" in scene
     assert gt.tool_mask is not None and gt.tool_mask[0].sum() >= 50
 
 
 def test_forced_options_take_effect_and_keep_the_seeds_camera_and_motion(
-    franka: Embodiment,
+    franka: Embodiment, tiny: Path
 ) -> None:
-    free = plan_scene(franka, RenderOptions(**TINY)).variation
+    free = GroundTruth.load(tiny).scene  # light gripper and no occluder forced
     forced_options = RenderOptions(
         **TINY, occluder=True, gripper_texture="dark", distractor_colour="gripper"
     )
     forced_layout = plan_scene(franka, forced_options)
     forced = forced_layout.variation
-    np.testing.assert_array_equal(forced.camera.T_base_camera, free.camera.T_base_camera)
-    assert forced.task == free.task
-    assert [d.pos_m for d in forced.distractors] == [d.pos_m for d in free.distractors]
+    np.testing.assert_array_equal(forced.camera.T_base_camera, free["camera"]["T_base_camera"])
+    assert json.loads(json.dumps(forced.to_json()["task"])) == free["task"]
+    assert [list(d.pos_m) for d in forced.distractors] == [d["pos_m"] for d in free["distractors"]]
     assert 1 <= len(forced.occluders) <= 2 and forced.gripper_texture == "dark"
     assert forced.gripper_rgb is not None and max(forced.gripper_rgb) <= 0.07
     for d in forced.distractors:  # all in the gripper's colour (+-10 %)
         np.testing.assert_allclose(d.rgba[:3], forced.gripper_rgb, rtol=0.11)
+    assert forced_layout.visible_fraction[0] >= 0.5  # the bars never hide most of frame 0
     # The paint is on every visible geom of the tool in the model that renders the video.
     model = build_spec(franka, "gripper", forced).compile()
     geoms = tool_geom_ids(model, franka, "gripper")
@@ -131,9 +137,7 @@ def test_forced_options_take_effect_and_keep_the_seeds_camera_and_motion(
     paint = model.material("render_tool_paint").id
     assert visible.size > 5 and (model.geom_matid[visible] == paint).all()
     np.testing.assert_allclose(model.mat_rgba[paint, :3], forced.gripper_rgb, atol=1e-6)
-    assert forced_layout.visible_fraction[0] >= 0.5  # the bars never hide most of frame 0
-    off = plan_scene(franka, RenderOptions(**TINY, occluder=False)).variation
-    assert off.occluders == ()
+    assert model.geom("occluder").id >= 0
 
 
 def test_demo_scene_is_the_one_before_the_randomized_family(
@@ -189,16 +193,9 @@ def test_bad_scene_options_raise_config_errors_listing_the_valid_ones(
         RenderOptions(**kwargs)  # type: ignore[arg-type]
 
 
-def test_cli_render_randomized_forced_and_bad_scene(
+def test_cli_render_rejects_an_unknown_scene(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    out = tmp_path / "cli"
-    args = ["render", "--scene", "randomized", "--seed", str(SEED), "--size", "160x120"]
-    args += ["--frames", "3", "--texture", "light", "--no-occluder", "--out", str(out)]
-    assert main(args) == 0
-    scene = GroundTruth.load(out).scene
-    assert scene["gripper_texture"] == "light" and scene["occluders"] == []
-    assert min(scene["gripper_rgb"]) >= 0.55
     with pytest.raises(SystemExit) as exc:
         main(["render", "--scene", "bogus", "--out", str(tmp_path / "x")])
     assert exc.value.code == 2
