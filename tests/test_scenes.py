@@ -44,11 +44,11 @@ def test_randomized_draws_respect_the_ranges_over_200_seeds(franka: Embodiment) 
         grasp, place = np.rad2deg(task.cube_yaw_rad), np.rad2deg(task.place_yaw_rad)
         assert abs(grasp) <= 90 and abs(place - grasp) <= 90
         assert abs(np.rad2deg(task.carry_tilt_rad)) <= 30
-        camera, params = sample_camera(rng, rnd.workspace_centre(task), 320, 240, (15.0, 65.0))
+        camera, params = sample_camera(rng, np.array([0.5, 0.0, 0.3]), 320, 240, (15.0, 65.0))
         cams.append([params[k] for k in ("distance_m", "elevation_deg", "azimuth_deg")])
         cams[-1].append(camera.fovy_deg)
         facing = rnd.face_camera(task, camera.T_base_camera[:3, 3], rng)
-        mid = np.array([*rnd.workspace_centre(task)[:2], task.face_z_m])
+        mid = np.array([*(0.5 * (np.array(task.cube_xy) + task.target_xy)), task.face_z_m])
         sight = camera.T_base_camera[:3, 3] - mid
         cos = np.dot(facing.face_dir, sight / np.linalg.norm(sight))
         assert np.rad2deg(np.arccos(min(cos, 1.0))) <= rnd.FACE_ON_DEVIATION_DEG + 1e-6

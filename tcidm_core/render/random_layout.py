@@ -131,7 +131,8 @@ def _draw_camera(
     redraws: Counter[str],
 ) -> tuple[ExpertMotion, SceneVariation, ToolView, np.ndarray, np.ndarray, np.ndarray] | None:
     """A camera (and, face-on, the motion facing it) that passes the checks, or None."""
-    centre = rnd.workspace_centre(task)
+    path = _tcp_path(embodiment, tool, task, options)  # the face-on turn changes little of it
+    centre = 0.5 * (path.min(axis=0) + path.max(axis=0)) + [0.0, 0.0, 0.05]
     solved = None if face_on else _solve(embodiment, tool, task, options, redraws)
     if solved is None and not face_on:
         return None

@@ -2,8 +2,8 @@
 
 Wider than the demo's scenes, for benchmarks on conditions nothing was tuned on. Ranges (base
 frame, metres, degrees):
-- camera `CAMERA_DISTANCE_M` from the workspace centre (between cube and target, 10 cm up),
-  elevation `CAMERA_ELEVATION_DEG`, azimuth `CAMERA_AZIMUTH_DEG` from the front (+x), vertical
+- camera `CAMERA_DISTANCE_M` from the workspace centre (the middle of the clip's planned TCP
+  path, 5 cm up, as in the demo, before any face-on turn), elevation `CAMERA_ELEVATION_DEG`, azimuth `CAMERA_AZIMUTH_DEG` from the front (+x), vertical
   field of view `CAMERA_FOVY_DEG` (`scene.sample_camera`);
 - `LIGHTS` lights of random colour and direction (the first casts the shadows);
 - table and floor textures from `SURFACES`; `DISTRACTORS` boxes, cylinders and spheres, some of
@@ -46,11 +46,6 @@ FACE_ON_P = 0.35
 FACE_ON_DEVIATION_DEG = 15.0
 FACE_ON_Z_M = (0.25, 0.4)
 FPS = 30.0
-
-
-def workspace_centre(task: PickPlaceTask) -> np.ndarray:
-    """Between cube and target, 10 cm above the table (m, base frame): what the camera sees."""
-    return np.array([*(0.5 * (np.array(task.cube_xy) + task.target_xy)), 0.1])
 
 
 def sample_task(rng: np.random.Generator) -> tuple[PickPlaceTask, bool]:
