@@ -22,7 +22,7 @@ from tcidm_core.perception.bundle import load_bundle
 from tcidm_core.registry import load_registry
 from tcidm_core.render import GroundTruth, RenderOptions, plan_scene, render_bundle
 from tcidm_core.render import randomized as rnd
-from tcidm_core.render.random_layout import _occluder_count
+from tcidm_core.render.random_layout import occluder_count
 from tcidm_core.render.scene import build_spec, sample_camera, tool_geom_ids
 
 REFERENCE = Path(__file__).parent / "data" / "demo_reference.npz"
@@ -63,7 +63,7 @@ def test_randomized_draws_respect_the_ranges_over_200_seeds(franka: Embodiment) 
         painted, n_gripper = rnd.paint_distractors(rng, objects, rgb, all_gripper=False)
         near = [np.allclose(o.rgba[:3], rgb, rtol=0.11, atol=1e-3) for o in painted]
         assert 1 <= n_gripper <= max(1, len(objects) // 2) and sum(near) >= n_gripper
-        assert 0 <= _occluder_count(rng, None) <= 2 and 1 <= _occluder_count(rng, True) <= 2
+        assert 0 <= occluder_count(rng, None) <= 2 and 1 <= occluder_count(rng, True) <= 2
     d, el, az, fovy = np.array(cams).T
     assert 0.7 <= d.min() and d.max() <= 1.4 and 15 <= el.min() and el.max() <= 65
     assert el.max() > 60  # beyond the demo's 60 deg

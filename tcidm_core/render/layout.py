@@ -12,6 +12,8 @@ frames of the clip, with segmentation renders at half resolution (`visibility.To
 - occluder: in frame 0 at least `MIN_VISIBLE_FRAME0` of the tool stays visible (after half the
   tries, `RELAXED_VISIBLE_FRAME0`: short clips barely move), and in some frame at most
   `MAX_VISIBLE_OCCLUDED` is; it keeps `CLEARANCE_M` from the robot's bodies and TCP path.
+
+This module draws the demo's scenes; `random_layout` the randomized family's, with these checks.
 """
 
 from __future__ import annotations
@@ -122,7 +124,7 @@ def plan_scene(
         )
         variation = replace(variation, camera=camera, camera_params=params)
         if options.occluder:
-            occluder, local, fractions = _draw_occluder(
+            occluder, local, fractions = draw_occluder(
                 view, adr, motion, local, camera, rngs["occluder"], occluder_tries
             )
             variation = replace(variation, occluder=occluder)
@@ -161,7 +163,7 @@ def _draw_camera(
     rng: np.random.Generator,
     tries: int,
 ) -> tuple[PinholeCamera, dict[str, float], np.ndarray]:
-    robot = _robot_points(view, adr, motion, local)
+    robot = robot_points(view, adr, motion, local)
     for _ in range(tries):
         camera, params = sample_camera(rng, centre, options.width, options.height)
         fractions = check_camera(view, adr, motion, local, camera, robot, MIN_VISIBLE)
@@ -185,7 +187,7 @@ def check_camera(
 ) -> np.ndarray | None:
     """The visible fractions of the tool at the check frames `local` if `camera` passes the
     camera checks (module) with at least `min_visible` visible in each and `min_visible_frame0`
-    in frame 0, else None. `robot`: `_robot_points` (m, base frame)."""
+    in frame 0, else None. `robot`: `robot_points` (m, base frame)."""
     eye = camera.T_base_camera[:3, 3]
     if np.linalg.norm(robot - eye, axis=1).min() < CAMERA_CLEARANCE_M:
         return None
@@ -210,7 +212,7 @@ def path_in_view(camera: PinholeCamera, path_m: np.ndarray) -> bool:
     return not (np.any(z < 0.2) or np.any(uv < lo) or np.any(uv > hi))
 
 
-def _draw_occluder(
+def draw_occluder(
     view: ToolView,
     adr: np.ndarray,
     motion: ExpertMotion,
@@ -228,7 +230,7 @@ def _draw_occluder(
     uv, _ = camera.project(T[:, :3, 3])
     shift_px = np.linalg.norm(uv - uv[0], axis=1)
     far = np.flatnonzero(shift_px >= np.median(shift_px))
-    robot = _robot_points(view, adr, motion, local)
+    robot = robot_points(view, adr, motion, local)
     margin_px = max(2, int(MARGIN * view.width))
     for attempt in range(tries):
         aim = int(far[rng.integers(far.size)])
@@ -255,7 +257,7 @@ def _draw_occluder(
     )
 
 
-def _robot_points(
+def robot_points(
     view: ToolView, adr: np.ndarray, motion: ExpertMotion, local: np.ndarray
 ) -> np.ndarray:
     """Body origins of the robot at the check frames plus the whole TCP path (m, base frame)."""

@@ -12,7 +12,8 @@ A draw is re-drawn (counted in `scene["redraws"]`) when
 - "view": the camera fails the checks of `layout.check_camera` (in view, clear of the robot,
   at least `MIN_VISIBLE_FRAME0` of the tool visible in frame 0 and `MIN_VISIBLE` in the other
   check frames; the held cube hides more of a face-on tool); up to `CAMERAS_PER_TASK` cameras
-  are tried per task (and, face-on, up to three rolls about the approach axis per camera).
+  are tried per task (and, face-on, up to three rolls about the approach axis per camera, at
+  most `FACE_IK_TRIES` solves per task).
 """
 
 from __future__ import annotations
@@ -40,16 +41,17 @@ from tcidm_core.render.layout import (
     MIN_VISIBLE_FRAME0,
     PARKED,
     Layout,
-    _draw_occluder,
-    _robot_points,
     check_camera,
+    draw_occluder,
     path_in_view,
+    robot_points,
     streams,
 )
 from tcidm_core.render.options import RenderOptions
 from tcidm_core.render.scene import (
     OCCLUDER,
     Lighting,
+    Occluder,
     SceneVariation,
     build_spec,
     sample_camera,
@@ -66,6 +68,8 @@ OCCLUDER_RADIUS_M = (0.008, 0.025)
 OCCLUDER_TRIES = 60
 FACE_ROLLS_DEG = (0.0, -90.0, 90.0)
 """Face-on: added to the drawn roll in turn while the expert's plan is not reachable."""
+FACE_IK_TRIES = 6
+"""Face-on: IK solves per task (over its cameras and rolls) before the task is re-drawn."""
 
 
 def plan_randomized(embodiment: Embodiment, options: RenderOptions) -> Layout:
@@ -88,21 +92,26 @@ def plan_randomized(embodiment: Embodiment, options: RenderOptions) -> Layout:
         )
     motion, variation, view, adr, local, fractions = found
     try:
-        occluders = []
-        count = _occluder_count(rngs["occluder"], options.occluder)
+        occluders: list[Occluder] = []
+        count = occluder_count(rngs["occluder"], options.occluder)
         for i in range(count):
             name = OCCLUDER if i == 0 else f"{OCCLUDER}{i}"
-            occ, local, fractions = _draw_occluder(
-                view,
-                adr,
-                motion,
-                local,
-                variation.camera,
-                rngs["occluder"],
-                OCCLUDER_TRIES,
-                name=name,
-                radius_m=OCCLUDER_RADIUS_M,
-            )
+            try:
+                occ, local, fractions = draw_occluder(
+                    view,
+                    adr,
+                    motion,
+                    local,
+                    variation.camera,
+                    rngs["occluder"],
+                    OCCLUDER_TRIES,
+                    name=name,
+                    radius_m=OCCLUDER_RADIUS_M,
+                )
+            except TcidmError:
+                if i == 0:
+                    raise  # no bar at all: as the demo's occluder, an error
+                break  # a second bar would hide too much of frame 0: one is enough
             occluders.append(occ)
     finally:
         view.close()
@@ -111,7 +120,11 @@ def plan_randomized(embodiment: Embodiment, options: RenderOptions) -> Layout:
         variation,
         occluder=occluders[0] if occluders else None,
         more_occluders=tuple(occluders[1:]),
-        draws={**variation.draws, "redraws": {k: redraws[k] for k in ("ik", "cube", "view")}},
+        draws={
+            **variation.draws,
+            "occluders_drawn": count,
+            "redraws": {k: redraws[k] for k in ("ik", "cube", "view")},
+        },
     )
     return Layout(motion, variation, motion.frames[local], fractions, rngs["depth"])
 
@@ -138,6 +151,7 @@ def _draw_camera(
         return None
     view: ToolView | None = None
     robot = np.zeros((0, 3))
+    ik_tries = 0
     for _ in range(CAMERAS_PER_TASK):
         camera, params = sample_camera(
             rng, centre, options.width, options.height, rnd.CAMERA_ELEVATION_DEG
@@ -145,8 +159,11 @@ def _draw_camera(
         if face_on:  # the roll about the approach axis is free: off a joint limit, try another
             facing = rnd.face_camera(task, camera.T_base_camera[:3, 3], rng)
             solved = None
+            if ik_tries >= FACE_IK_TRIES:
+                break  # this cube and target seem out of the Panda's reach face-on
             if path_in_view(camera, _tcp_path(embodiment, tool, facing, options)):
                 for roll_deg in FACE_ROLLS_DEG:
+                    ik_tries += 1
                     roll = facing.face_roll_rad + np.deg2rad(roll_deg)
                     rolled = replace(facing, face_roll_rad=roll)
                     solved = _solve(embodiment, tool, rolled, options, redraws)
@@ -174,7 +191,7 @@ def _draw_camera(
             view, adr = _check_view(embodiment, tool, variation, options)
         local = _check_frames(motion)
         if face_on or robot.size == 0:
-            robot = _robot_points(view, adr, motion, local)
+            robot = robot_points(view, adr, motion, local)
         fractions = check_camera(
             view, adr, motion, local, camera, robot, MIN_VISIBLE, MIN_VISIBLE_FRAME0
         )
@@ -272,7 +289,7 @@ def _facing(motion: ExpertMotion, camera: PinholeCamera) -> dict[str, float]:
     }
 
 
-def _occluder_count(rng: np.random.Generator, forced: bool | None) -> int:
+def occluder_count(rng: np.random.Generator, forced: bool | None) -> int:
     """0-2 occluders drawn; `forced` True: 1-2, False: none (both numbers are always drawn)."""
     drawn, at_least_one = int(rng.integers(0, 3)), int(rng.integers(1, 3))
     return drawn if forced is None else (at_least_one if forced else 0)
