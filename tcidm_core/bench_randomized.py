@@ -59,7 +59,16 @@ class SceneSpec:
     seed: int
     duration_s: float | None
     folder: str
+    start_s: float = 0.0
     overrides: tuple[str, ...] = ()
+
+
+def clip_start_s(seed: int, duration_s: float | None) -> float:
+    """Where a scene's clip starts (s): anywhere in the first 5 s of the expert's plan (the
+    approach, the grasp, the carry), drawn from the seed; 0 for whole plans."""
+    if duration_s is None:
+        return 0.0
+    return round(float(np.random.default_rng([seed, 1]).uniform(0.0, 5.0)), 2)
 
 
 def method_settings(name: str) -> Any:
@@ -89,6 +98,7 @@ def run_scene(spec: SceneSpec) -> list[dict[str, Any]]:
         seed=spec.seed,
         width=width,
         height=height,
+        start_s=spec.start_s,
         duration_s=spec.duration_s,
         scene="randomized",
         gt_masks=False,
@@ -175,6 +185,9 @@ def run(
                 first_seed + i * len(CONDITIONS) + list(CONDITIONS).index(name),
                 duration_s,
                 str(root / f"{name.replace(' ', '_').replace('%', 'pct')}_{i}"),
+                clip_start_s(
+                    first_seed + i * len(CONDITIONS) + list(CONDITIONS).index(name), duration_s
+                ),
             )
             for name in names
             for i in range(scenes_per_condition)

@@ -233,7 +233,7 @@ class ArmOptions:
     inner_points: int = 600
     robust_steps: float | None = 0.75
     opening_sd_m: float | None = 0.01
-    seen_share: float = 0.25
+    seen_share: float = 0.15
     """A frame's tool counts as measured when its agreeing line weight is at least this share
     of its running mean over the measured frames."""
     reacquire_rad: float = 0.25

@@ -5,13 +5,15 @@ frequencies (a few per cent over a tenth of the image), is blurred and wrong at 
 the error level differs from clip to clip. So each sample of the arm's surface enters the joint
 fit as a point-to-plane residual (m) along its surface normal,
 
-    r_i = n_i . (X_obs(u_i) - X_model(u_i)),    sigma_i^2 = N (sigma_rel z_i)^2 + floor_m^2,
+    r_i = n_i . (X_obs(u_i) - X_model(u_i)),    sigma_i^2 = (N / M) (sigma_rel z_i)^2 + floor_m^2,
 
 weighed by 1 / sigma_i^2 under a Huber loss (knee 2 sigma_i), where `sigma_rel` is the depth's
-own relative error measured on the static background of that frame (`DepthSource`) and N the
-number of samples: that error is spatially correlated over the arm, so N samples of it carry
-no more information than one, while the floor (the model's own inexactness) averages out.
-Exact depth then pins the arm to millimetres; depth a few per cent off barely moves it. Samples
+own relative error measured on the static background of that frame (`DepthSource`), N the
+number of samples and M the number of independent patches they cover: that error is spatially
+correlated (over `corr_px`, a tenth of the image by default, the shortest length a video-depth
+model's smooth error fields have), so the N samples carry as much as M, while the floor (the
+model's own inexactness) averages out. Exact depth then pins the arm to millimetres; depth a few
+per cent off holds it only as well as a few centimetres per patch can. Samples
 the depth puts well in front of the model (an occluder, a held object) are dropped.
 
 Frames: points in the base frame (m); the camera is OpenCV optical.
@@ -37,6 +39,8 @@ class DepthMeasurement:
     """Error floor (m) of even exact depth: the model's own geometry is not exact."""
     occluded_m: float = 0.03
     """Samples the depth puts this much (plus 3 sigma) in front of the model are dropped."""
+    corr_px: float | None = None
+    """Correlation length (px) of the depth's error (None: a tenth of the image width)."""
 
 
 @dataclass(frozen=True)
@@ -45,6 +49,8 @@ class DepthSamples:
 
     uv: np.ndarray
     z_m: np.ndarray
+    area_px: float
+    """Pixels of the (eroded) mask they were drawn from."""
 
 
 def sample_pixels(
@@ -67,7 +73,7 @@ def sample_pixels(
         return None
     pick = ok[rng.choice(ok.size, min(count, ok.size), replace=False)]
     uv = np.column_stack([xs[pick] + x0, ys[pick] + y0]).astype(np.float64)
-    return DepthSamples(uv, z[pick])
+    return DepthSamples(uv, z[pick], float(ok.size))
 
 
 def normal_equations(
@@ -94,7 +100,9 @@ def normal_equations(
     X_obs = camera.to_base(camera.backproject(samples.uv[ok], samples.z_m[ok]))
     nrm = normals[ok]
     r = np.sum(nrm * (X_obs - X_model[ok]), axis=1)
-    s = np.sqrt(used * sigma_corr[ok] ** 2 + depth.floor_m**2)
+    corr_px = depth.corr_px or 0.1 * camera.width
+    patches = float(np.clip(samples.area_px / corr_px**2, 1.0, used))
+    s = np.sqrt(used / patches * sigma_corr[ok] ** 2 + depth.floor_m**2)
     knee = 2.0 * np.sqrt(sigma_corr[ok] ** 2 + depth.floor_m**2)
     w = np.minimum(1.0, knee / np.maximum(np.abs(r), 1e-12)) / s**2
     J = np.einsum("ni,nij->nj", nrm, jacobians[ok])
