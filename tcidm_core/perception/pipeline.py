@@ -222,7 +222,9 @@ def perceive(
         focus = np.mean([tr.T[:3, 3] for tr in trackers.values()], axis=0)
         depth, fit = depth_src.metric(t, gray, gray0, moving, camera.project(focus[None])[0][0])
         measurement = (
-            DepthMeasurement(depth, depth_src.sigma_rel) if depth is not None and t > 0 else None
+            DepthMeasurement(depth, depth_src.sigma_rel, corr_px=depth_src.corr_px)
+            if depth is not None and t > 0
+            else None
         )
         if cameras is not None:
             for tr in trackers.values():

@@ -3,6 +3,7 @@ cameras from relative camera poses."""
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from tcidm_core.camera import PinholeCamera
@@ -45,6 +46,8 @@ class DepthSource:
         self.frame0_fit: tuple[float, float] | None = None
         self.sigma_rel = 0.0
         """The last `metric` depth's relative error (1 sigma) on the static background."""
+        self.corr_px: float | None = None
+        """The correlation length (px) of that error (None: not measured)."""
         mode = settings.depth_mode
         if mode == "auto":
             mode = "per_frame" if bundle.relative_depth is not None else "frame0"
@@ -81,7 +84,7 @@ class DepthSource:
         the image width of it (a video-depth model's error is smooth: locally it is mostly an
         affine error, which this removes). Sets `sigma_rel`: the aligned depth's relative error
         (1 sigma, robust) on the background it was fitted on."""
-        self.sigma_rel = 0.0
+        self.sigma_rel, self.corr_px = 0.0, None
         if t == 0:
             return self.bundle.depth0_m, (1.0, 0.0)
         if not self.per_frame:
@@ -108,7 +111,9 @@ class DepthSource:
         z = self._apply(rel_t[keep], s, d).astype(np.float64)
         e = (z - d0[keep]) / d0[keep]
         self.sigma_rel = float(1.4826 * np.median(np.abs(e - np.median(e)))) if e.size else 1.0
-        return self._apply(rel, s, d), (s, d)
+        metric = self._apply(rel, s, d)
+        self.corr_px = error_correlation_px(metric, self.bundle.depth0_m, moving)
+        return metric, (s, d)
 
     def _fit(self, rel: np.ndarray, metric: np.ndarray) -> tuple[float, float]:
         if self.bundle.relative_kind == "disparity":
@@ -122,3 +127,42 @@ class DepthSource:
             out = np.where(out > 1e-6, 1.0 / np.maximum(out, 1e-6), 0.0)
         out = np.where((rel != 0) & np.isfinite(out) & (out > 0), out, 0.0)
         return out.astype(np.float32)
+
+
+def error_correlation_px(
+    metric_m: np.ndarray, depth0_m: np.ndarray, moving: np.ndarray, cell_px: int = 8
+) -> float | None:
+    """Correlation length (px) of the relative error of `metric_m` against the frame-0 depth on
+    the background (valid in both, not `moving`): the lag at which the masked autocorrelation of
+    the error (on a grid of `cell_px` cells, clipped at 3 robust sigmas so that flying pixels
+    and holes do not pass for fine-grained error) falls below 1/e, the mean over x and y; None
+    when too little background is seen."""
+    h, w = depth0_m.shape
+    gh, gw = h // cell_px, w // cell_px
+    size = (gw, gh)
+    z = cv2.resize(metric_m, size, interpolation=cv2.INTER_AREA).astype(np.float64)
+    z0 = cv2.resize(depth0_m, size, interpolation=cv2.INTER_AREA).astype(np.float64)
+    still = cv2.resize((~moving).astype(np.float32), size, interpolation=cv2.INTER_AREA) > 0.99
+    mask = still & (z > 0) & (z0 > 0)
+    if mask.sum() < 50:
+        return None
+    e = np.where(mask, z / np.where(mask, z0, 1.0) - 1.0, 0.0)
+    centre = float(np.median(e[mask]))
+    spread = 3.0 * 1.4826 * float(np.median(np.abs(e[mask] - centre))) + 1e-9
+    e = np.where(mask, np.clip(e - centre, -spread, spread), 0.0)  # flying pixels, holes
+    e = np.where(mask, e - e[mask].mean(), 0.0)
+    m = mask.astype(np.float64)
+    shape = (2 * gh, 2 * gw)
+    fe, fm = np.fft.rfft2(e, shape), np.fft.rfft2(m, shape)
+    num = np.fft.irfft2(fe * np.conj(fe), shape)
+    den = np.fft.irfft2(fm * np.conj(fm), shape)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = np.where(den > 20, num / np.maximum(den, 1e-9), np.nan)
+    if not np.isfinite(corr[0, 0]) or corr[0, 0] <= 0:
+        return None
+    corr /= corr[0, 0]
+    lengths = []
+    for profile in (corr[0, : gw // 2], corr[: gh // 2, 0]):
+        below = np.flatnonzero(~(profile > np.exp(-1.0)))
+        lengths.append(float(below[0]) if below.size else float(profile.size))
+    return cell_px * float(np.mean(lengths))

@@ -635,7 +635,10 @@ class ArmSilhouetteRefiner:
                 b[:n] += (Jt * wt[:, None]).T @ e.reshape(-1)
             if samples is not None and depth is not None:
                 X, body, normals = self.arm.raycast(self.camera, samples.uv)
-                hit = body >= 0
+                _, z_model = self.camera.project(X)
+                px = np.rint(samples.uv).astype(int)
+                static = self.occluder_depth[px[:, 1], px[:, 0]]  # frame 0's scene in front
+                hit = (body >= 0) & (static > z_model - o.occluder_m)
                 Jd = np.zeros((X.shape[0], 3, n))
                 Jd[hit] = self.arm.point_jacobians(X[hit], body[hit])
                 Ad, bd, self.depth_used = depth_normal_equations(
