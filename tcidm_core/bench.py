@@ -56,6 +56,20 @@ def run_bench(what: str, registry: Registry, args: argparse.Namespace) -> str:
             cache,
         )
         return f"{table}\nplot of one scenario: {plot}"
+    if what == "pick-place" and args.suite == "randomized":
+        from tcidm_core.bench_randomized import run_pick_place_suite
+        from tcidm_core.cli import _size
+
+        width, height = _size(args.size)
+        return run_pick_place_suite(
+            args.embodiment,
+            args.scenes or 20,
+            args.first_seed,
+            width,
+            height,
+            args.workers,
+            args.address,
+        )
     if what in ("pick-place", "gripper-head"):
         from tcidm_core.bench_pick_place import run as run_pick_place
         from tcidm_core.cli import _size

@@ -285,3 +285,103 @@ def plot_distribution(path: Path, rows: list[dict[str, Any]], names: list[str]) 
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
+
+
+@dataclass(frozen=True)
+class PickPlaceSpec:
+    """One episode of the randomized pick-and-place suite: a whole plan video of one scene."""
+
+    embodiment: str
+    seed: int
+    width: int
+    height: int
+    folder: str
+
+
+def pick_place_scene(spec: PickPlaceSpec) -> dict[str, Any]:
+    """Render a randomized scene's whole plan with 1 % correlated relative depth, perceive it
+    (the configured aperture head), solve IK and execute beside the cube in MuJoCo; success is
+    the cube lifted and placed within 2 cm, from the video alone."""
+    from tcidm_core.demos.pick_place import run_pick_place
+    from tcidm_core.perception.bundle import load_bundle
+    from tcidm_core.perception.pipeline import perceive
+    from tcidm_core.registry import load_registry
+    from tcidm_core.render import GroundTruth, plan_scene, render_bundle
+    from tcidm_core.render.depth_conditions import render_options_for
+    from tcidm_core.render.ground_truth import FILENAME as GT_FILENAME
+
+    embodiment = load_registry().create(spec.embodiment)
+    options = render_options_for(
+        "affine_depth_1pct",
+        seed=spec.seed,
+        width=spec.width,
+        height=spec.height,
+        scene="randomized",
+        gt_masks=False,
+    )
+    folder = Path(spec.folder)
+    render_bundle(embodiment, folder, options)
+    variation = plan_scene(embodiment, options).variation
+    bundle = load_bundle(folder)
+    truth = GroundTruth.load(folder / GT_FILENAME)
+    result = perceive(bundle, embodiment)
+    dp, dr = pose_errors(result.plan.tools[0].T_base_tcp, truth.T_base_tcp)
+    assert bundle.q0 is not None
+    outcome = run_pick_place(
+        embodiment,
+        variation.task,
+        plan=result.plan,
+        q0=bundle.q0,
+        obstacles=variation.distractors,
+    )
+    return {
+        "seed": spec.seed,
+        "success": bool(outcome.success),
+        "final_error_cm": float(outcome.final_error_m * 100),
+        "pos_mean": float(dp.mean()),
+        "rot_mean": float(dr.mean()),
+        "frames": int(dp.size),
+        "ms": result.ms_per_frame,
+    }
+
+
+def run_pick_place_suite(
+    embodiment: str,
+    scenes: int = 20,
+    first_seed: int | None = None,
+    width: int = 640,
+    height: int = 480,
+    workers: int | None = None,
+    address: str | None = None,
+) -> str:
+    """Success of pick-and-place from video over fresh randomized scenes (one line each)."""
+    from tcidm_core.parallel import map_tasks
+
+    if first_seed is None:
+        first_seed = 10_000 + int(time.time()) % 1_000_000 * 100
+    with tempfile.TemporaryDirectory() as tmp:
+        specs = [
+            PickPlaceSpec(embodiment, first_seed + k, width, height, str(Path(tmp) / f"s{k}"))
+            for k in range(scenes)
+        ]
+        results = map_tasks(
+            pick_place_scene, specs, workers=workers, address=address, progress="scenes"
+        )
+    lines = [
+        f"randomized pick-and-place from video: {embodiment}, {scenes} fresh scenes from seed "
+        f"{first_seed}, {width}x{height}, relative depth with 1 % correlated error",
+        f"{'seed':>10} {'result':>7} {'placed cm':>9} {'TCP cm':>7} {'deg':>6} {'ms/fr':>6}",
+    ]
+    ok = 0
+    for spec, res in zip(specs, results, strict=True):
+        if not res.ok or res.value is None:
+            lines.append(f"{spec.seed:>10} {'ERROR':>7} {res.error}")
+            continue
+        r = res.value
+        ok += r["success"]
+        lines.append(
+            f"{r['seed']:>10} {'ok' if r['success'] else 'FAIL':>7} {r['final_error_cm']:9.1f} "
+            f"{r['pos_mean']:7.2f} {r['rot_mean']:6.2f} {r['ms']:6.0f}"
+        )
+    lines.append(f"success: {ok}/{scenes}")
+    return "\n".join(lines)
