@@ -12,8 +12,8 @@ import pytest
 
 from tcidm_core.errors import CheckpointError, MissingDependencyError, ShapeError
 from tcidm_core.hands import human
-from tcidm_core.perception import hand_landmarker
 from tcidm_core.perception.adapters.hamer import MANO_TO_OPENPOSE, HamerAdapter
+from tcidm_core.perception.hands import landmarker as hand_landmarker
 
 STANDIN = '''
 """Stand-in for HaMeR's `hamer.models`: same `load_hamer` signature and output keys."""
