@@ -12,6 +12,7 @@ bundles. Scenes are episodes of `tcidm_core.parallel.map_tasks` (local processes
 
 from __future__ import annotations
 
+import json
 import tempfile
 import time
 from dataclasses import dataclass
@@ -48,6 +49,8 @@ CONDITIONS: dict[str, Condition] = {
     "320x240": Condition({}, "affine_depth_1pct", (320, 240)),
 }
 METHODS = ("default", "paper top-10", "2D centroid")
+RESULT_FILE = "bench_rows.json"
+"""A scene's scored rows, kept beside its bundle when the run keeps its scenes (`keep`)."""
 
 
 @dataclass(frozen=True)
@@ -90,6 +93,11 @@ def run_scene(spec: SceneSpec) -> list[dict[str, Any]]:
     from tcidm_core.render.depth_conditions import depth_condition, model_fields
     from tcidm_core.render.ground_truth import FILENAME as GT_FILENAME
 
+    folder = Path(spec.folder)
+    done = folder / RESULT_FILE
+    if done.is_file():  # a kept scene of an interrupted run with the same seeds
+        rows_done: list[dict[str, Any]] = json.loads(done.read_text())
+        return rows_done
     cond = CONDITIONS[spec.condition]
     embodiment = load_registry().create(spec.embodiment, overrides=list(spec.overrides))
     width, height = cond.size
@@ -105,7 +113,6 @@ def run_scene(spec: SceneSpec) -> list[dict[str, Any]]:
         **cond.scene,
         **depth_kw,
     )
-    folder = Path(spec.folder)
     start = time.perf_counter()
     render_bundle(embodiment, folder, options)
     render_s = time.perf_counter() - start
@@ -138,6 +145,7 @@ def run_scene(spec: SceneSpec) -> list[dict[str, Any]]:
             _aperture_scores(track.effector, gt.aperture, embodiment.gripper_stroke_m(track.name))
         )
         rows.append(row)
+    done.write_text(json.dumps(rows))
     return rows
 
 
@@ -178,20 +186,21 @@ def run(
         first_seed = 10_000 + int(time.time()) % 1_000_000 * 100
     with tempfile.TemporaryDirectory() as tmp:
         root = keep or Path(tmp)
-        specs = [
-            SceneSpec(
-                embodiment,
-                name,
-                first_seed + i * len(CONDITIONS) + list(CONDITIONS).index(name),
-                duration_s,
-                str(root / f"{name.replace(' ', '_').replace('%', 'pct')}_{i}"),
-                clip_start_s(
-                    first_seed + i * len(CONDITIONS) + list(CONDITIONS).index(name), duration_s
-                ),
-            )
-            for name in names
-            for i in range(scenes_per_condition)
-        ]
+        specs = []
+        for name in names:
+            for i in range(scenes_per_condition):
+                seed = first_seed + i * len(CONDITIONS) + list(CONDITIONS).index(name)
+                label = name.replace(" ", "_").replace("%", "pct")
+                specs.append(
+                    SceneSpec(
+                        embodiment,
+                        name,
+                        seed,
+                        duration_s,
+                        str(root / f"{label}_seed{seed}"),
+                        clip_start_s(seed, duration_s),
+                    )
+                )
         results = map_tasks(run_scene, specs, workers=workers, address=address, progress="scenes")
     rows: list[dict[str, Any]] = []
     failures = []

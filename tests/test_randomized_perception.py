@@ -67,5 +67,5 @@ def test_the_suite_covers_the_issue_conditions_and_tables_rows() -> None:
     }
     table = format_table([row, {**row, "seed": 2, "pos_mean": 1.5}], ["exact depth"], 1, 2)
     line = next(x for x in table.splitlines() if x.startswith("exact depth"))
-    assert line.split()[4:7] == ["1.00", "1.50", "0.20"], line  # mean, worst scene, final
+    assert line.split()[3:6] == ["1.00", "1.50", "0.20"], line  # mean, worst scene, final
     assert " 50 " in line  # events within +-2 frames, over both scenes' events
