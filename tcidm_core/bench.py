@@ -15,7 +15,7 @@ from tcidm_core.ik.base import IKBackend
 from tcidm_core.motion import wobble_trajectory
 from tcidm_core.registry import Registry
 
-BENCHMARKS = ("ik", "perception", "pick-place", "gripper-head", "retarget", "parallel")
+BENCHMARKS = ("ik", "perception", "pick-place", "gripper-head", "retarget", "parallel", "metaworld")
 
 
 def run_bench(what: str, registry: Registry, args: argparse.Namespace) -> str:
@@ -96,6 +96,18 @@ def run_bench(what: str, registry: Registry, args: argparse.Namespace) -> str:
             1000 if args.first_seed is None else args.first_seed,
             args.address,
             args.repeats,
+        )
+    if what == "metaworld":
+        from tcidm_core.metaworld.bench import run as bench_metaworld
+
+        return bench_metaworld(
+            args.tasks,
+            args.seeds,
+            args.cameras,
+            args.depth,
+            args.methods,
+            args.workers or 1,
+            Path(args.out or "tcidm_out/bench_metaworld"),
         )
     if what == "retarget":
         from tcidm_core.hands.bench import run as bench_retarget

@@ -501,11 +501,20 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="benchmarks that print a table")
     p.add_argument(
         "what",
-        choices=["ik", "perception", "pick-place", "gripper-head", "retarget", "parallel"],
+        choices=[
+            "ik",
+            "perception",
+            "pick-place",
+            "gripper-head",
+            "retarget",
+            "parallel",
+            "metaworld",
+        ],
         help="ik: mink vs placo waypoint rate + sim RTF; perception: TCP accuracy on renders; "
         "pick-place: success over held-out scenes per aperture head; gripper-head: aperture "
         "accuracy and rate only; retarget: learned vs optimisation hand retargeters; parallel: "
-        "episodes per minute on Ray with 1 vs 2 workers",
+        "episodes per minute on Ray with 1 vs 2 workers; metaworld: Meta-World success of the "
+        "expert, oracle replay and tcidm from video",
     )
     _add_embodiment_args(p, default=DEFAULT_EMBODIMENT)
     p.add_argument("--waypoints", type=int, default=600, help="ik: trajectory length")
@@ -536,7 +545,10 @@ def build_parser() -> argparse.ArgumentParser:
         "held out from training); randomized suites: default drawn from the clock",
     )
     p.add_argument(
-        "--workers", type=int, help="randomized suites: scenes run at once (default: all cores)"
+        "--workers",
+        type=int,
+        help="randomized suites: scenes run at once (default: all cores); metaworld: process "
+        "pool size (default 1: serial)",
     )
     p.add_argument(
         "--cache",
@@ -550,6 +562,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--repeats", type=int, default=2, help="parallel: timed runs per worker count")
     p.add_argument("--poses", type=int, default=500, help="retarget: held-out poses")
+    p.add_argument("--tasks", default="mt10", help="metaworld: mt10 | mt50 | a level | NAMES")
+    p.add_argument("--seeds", default="0", help="metaworld: N, N,M,... or N-M")
+    p.add_argument("--cameras", default="corner", help="metaworld: comma-separated cameras")
+    p.add_argument("--depth", default="f0", choices=["f0", "rel"], help="metaworld: bundle depth")
+    p.add_argument(
+        "--methods",
+        default="expert,oracle,tcidm,paper",
+        help="metaworld: which of expert, oracle, tcidm, paper (oracle alone films nothing)",
+    )
+    p.add_argument("--out", help="metaworld: output folder (default tcidm_out/bench_metaworld)")
     p.set_defaults(func=cmd_bench)
 
     from tcidm_core.hands.commands import add_hand_demo_parser

@@ -291,8 +291,10 @@ def perceive(
                 warnings.append(f"tool {tool!r}: {len(frames)} of {n} frames {kind}: {frames}")
         residual_m = np.nan_to_num(residual[tool], nan=0.0)
         T_seen = out_T[tool] if cameras is None else as_seen_by_first_camera(cameras, out_T[tool])
+        # The arm's silhouette fit measures the opening at every frame too (ArmOptions).
+        measured = depth_src.per_frame or tool in arms
         effector, heads[tool], head_warnings = _effector(
-            bundle, embodiment, tool, T_seen, trackers[tool].aperture_m, depth_src.per_frame
+            bundle, embodiment, tool, T_seen, trackers[tool].aperture_m, measured
         )
         warnings += head_warnings
         tracks.append(

@@ -1,0 +1,34 @@
+"""Meta-World's Sawyer embodiment plugin (entry point `sawyer_metaworld`; needs `metaworld`)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from tcidm_core.config import EmbodimentConfig
+from tcidm_core.embodiment import Embodiment
+from tcidm_core.hookspecs import hookimpl
+from tcidm_core.registry import EmbodimentEntry
+
+CONFIG_PATH = Path(__file__).resolve().parents[2] / "embodiments" / "sawyer_metaworld.toml"
+
+
+def _build(config: EmbodimentConfig) -> Embodiment:
+    from tcidm_core.metaworld import require
+
+    require()
+    from tcidm_plugins.sawyer_metaworld.robot import SawyerMetaWorld
+
+    return SawyerMetaWorld(config)
+
+
+@hookimpl
+def tcidm_register_embodiments(register: Callable[[EmbodimentEntry], None]) -> None:
+    register(
+        EmbodimentEntry(
+            name="sawyer_metaworld",
+            factory=_build,
+            config_path=CONFIG_PATH,
+            description="Meta-World's Sawyer (mocap-driven, two-finger gripper; needs metaworld)",
+        )
+    )

@@ -1,0 +1,294 @@
+"""`tcidm bench metaworld`: Meta-World's own success for the expert, oracle replay and tcidm.
+
+Per episode (task, seed, camera): Meta-World's scripted expert solves the task while it is
+filmed (`film.py`); then, each in a fresh environment of the same seed, through the same plugin
+(`sawyer_metaworld`) and tracking controller (`replay.py`):
+- `oracle`: the true TCP trajectory and gripper state at the video's frames;
+- `tcidm`: the ToolPlan perceived from the video with the embodiment's perception settings;
+- `paper`: the paper-faithful perception variant (`solver = "topk"`) on the same bundle.
+Each perceived plan's TCP error against the truth is reported (mean over frames, cm / deg).
+Episodes are independent: `run_episode(spec)` is a picklable top-level function over
+`EpisodeSpec`s, run serially or in a process pool (`--workers`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+import traceback
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tcidm_core.embodiment import Embodiment
+from tcidm_core.errors import ConfigError
+from tcidm_core.metaworld.env import CAMERAS
+from tcidm_core.metaworld.film import DEPTH_MODES, FilmOptions, T_hand_tcp, film_expert
+from tcidm_core.metaworld.replay import replay_plan
+from tcidm_core.metaworld.tasks import LEVELS, difficulty, parse_tasks
+
+EMBODIMENT = "sawyer_metaworld"
+METHODS = ("expert", "oracle", "tcidm", "paper")
+VIDEO_METHODS = ("tcidm", "paper")
+
+
+@dataclass(frozen=True)
+class EpisodeSpec:
+    """One benchmark episode; `out_dir` receives its bundle (or ground truth) and plans."""
+
+    task: str
+    seed: int
+    camera: str
+    depth: str
+    out_dir: str
+    methods: tuple[str, ...] = METHODS
+    width: int = 480
+    height: int = 480
+
+
+@lru_cache(maxsize=1)
+def _embodiment() -> Embodiment:
+    from tcidm_core.registry import load_registry
+
+    return load_registry().create(EMBODIMENT)
+
+
+def run_episode(spec: EpisodeSpec) -> dict[str, Any]:
+    """Film the expert, replay the truth and the perceived plans; a failure is recorded in
+    `error` (with the traceback's last line), never raised."""
+    start = time.perf_counter()
+    row: dict[str, Any] = {**dataclasses.asdict(spec), "level": difficulty(spec.task)}
+    try:
+        row.update(_episode(spec))
+    except Exception as exc:  # one failed episode must not stop the others
+        row["error"] = f"{type(exc).__name__}: {exc}"
+        row["traceback"] = traceback.format_exc(limit=3)
+    row["wall_s"] = time.perf_counter() - start
+    return row
+
+
+def _episode(spec: EpisodeSpec) -> dict[str, Any]:
+    from tcidm_core.perception.bundle import load_bundle
+    from tcidm_core.perception.pipeline import perceive
+    from tcidm_core.perception.settings import perception_settings
+    from tcidm_core.render.ground_truth import GroundTruth
+    from tcidm_core.tool_plan import ToolPlan
+
+    robot = _embodiment()
+    out = Path(spec.out_dir)
+    video = any(m in VIDEO_METHODS for m in spec.methods)
+    options = FilmOptions(
+        camera=spec.camera, width=spec.width, height=spec.height, depth=spec.depth, video=video
+    )
+    expert = film_expert(robot, spec.task, spec.seed, out / "bundle", options)
+    row: dict[str, Any] = {"expert": expert.success, "expert_step": expert.success_step}
+    truth = GroundTruth.load(out / "bundle")
+    T_ht = T_hand_tcp(robot)
+    tool = truth.tool
+    stroke = robot.gripper_stroke_m(tool) or 1.0
+    from tcidm_core.effector import GripperState
+
+    if "oracle" in spec.methods:
+        plan = ToolPlan.single(
+            tool,
+            truth.times,
+            truth.T_base_tcp,
+            GripperState.from_metres(np.clip(truth.aperture_m, 0.0, stroke), stroke),
+        )
+        rep = replay_plan(robot, spec.task, spec.seed, plan, truth.q[0], T_ht)
+        row.update(_replay_row("oracle", rep))
+    if not video:
+        return row
+    bundle = load_bundle(out / "bundle")
+    base = perception_settings(robot.config.table("perception"))
+    variants = {"tcidm": base, "paper": dataclasses.replace(base, solver="topk")}
+    for method, settings in variants.items():
+        if method not in spec.methods:
+            continue
+        t0 = time.perf_counter()
+        result = perceive(bundle, robot, settings)
+        row[f"{method}_perceive_s"] = time.perf_counter() - t0
+        result.plan.save(out / f"tool_plan_{method}.json")
+        T = result.plan.tools[0].T_base_tcp
+        row[f"{method}_err_cm"] = float(
+            100 * np.linalg.norm(T[:, :3, 3] - truth.T_base_tcp[:, :3, 3], axis=1).mean()
+        )
+        row[f"{method}_err_deg"] = float(np.mean(_angle_deg(T, truth.T_base_tcp)))
+        rep = replay_plan(robot, spec.task, spec.seed, result.plan, bundle.q0, T_ht)
+        row.update(_replay_row(method, rep))
+    return row
+
+
+def _replay_row(method: str, rep: Any) -> dict[str, Any]:
+    ex = rep.execution
+    return {
+        method: ex.success,
+        f"{method}_step": ex.success_step,
+        f"{method}_track_mm": float(ex.tcp_err_m.mean() * 1e3) if ex.tcp_err_m.size else None,
+        f"{method}_unreachable": rep.unreachable,
+    }
+
+
+def _angle_deg(T: np.ndarray, T_ref: np.ndarray) -> np.ndarray:
+    R = np.einsum("nji,njk->nik", T[:, :3, :3], T_ref[:, :3, :3])
+    cos = np.clip((np.trace(R, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
+    return np.rad2deg(np.arccos(cos))
+
+
+def episode_specs(
+    tasks: list[str],
+    seeds: list[int],
+    cameras: list[str],
+    depth: str,
+    out: Path,
+    methods: tuple[str, ...] = METHODS,
+) -> list[EpisodeSpec]:
+    for cam in cameras:
+        if cam not in CAMERAS:
+            raise ConfigError(f"--cameras: unknown camera {cam!r}; valid: {list(CAMERAS)}")
+    if depth not in DEPTH_MODES:
+        raise ConfigError(f"--depth {depth!r}; valid: {list(DEPTH_MODES)}")
+    unknown = sorted(set(methods) - set(METHODS))
+    if unknown:
+        raise ConfigError(f"--methods: unknown {unknown}; valid: {list(METHODS)}")
+    return [
+        EpisodeSpec(task, seed, cam, depth, str(out / f"{task}_s{seed}_{cam}_{depth}"), methods)
+        for task in tasks
+        for seed in seeds
+        for cam in cameras
+    ]
+
+
+def run_episodes(specs: list[EpisodeSpec], workers: int = 1) -> list[dict[str, Any]]:
+    """`run_episode` over `specs`, in order; `workers` > 1: a process pool."""
+    from tqdm import tqdm
+
+    if workers <= 1:
+        return [run_episode(s) for s in tqdm(specs, desc="episodes", disable=None)]
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        return list(tqdm(pool.map(run_episode, specs), total=len(specs), desc="episodes"))
+
+
+def parse_seeds(text: str) -> list[int]:
+    """`0`, `0,1,2` or `0-4`."""
+    try:
+        if "-" in text.strip("-"):
+            lo, hi = (int(v) for v in text.split("-"))
+            return list(range(lo, hi + 1))
+        return [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise ConfigError(f"--seeds {text!r}: expected N, N,M,... or N-M") from None
+
+
+def _rate(rows: list[dict[str, Any]], method: str) -> tuple[int, int]:
+    done = [r for r in rows if method in r]
+    return sum(bool(r[method]) for r in done), len(done)
+
+
+def format_table(rows: list[dict[str, Any]], methods: tuple[str, ...]) -> str:
+    """Markdown: success per task (solved / episodes), per level and overall; TCP errors."""
+    shown = [m for m in METHODS if m in methods]
+    errs = [m for m in VIDEO_METHODS if m in methods]
+    head = ["task", "level", *shown, *[f"{m} TCP err cm / deg" for m in errs]]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+
+    def line(name: str, level: str, group: list[dict[str, Any]]) -> str:
+        cells = [name, level]
+        for m in shown:
+            k, n = _rate(group, m)
+            cells.append(f"{k}/{n}" if n else "-")
+        for m in errs:
+            e = [r[f"{m}_err_cm"] for r in group if f"{m}_err_cm" in r]
+            d = [r[f"{m}_err_deg"] for r in group if f"{m}_err_deg" in r]
+            cells.append(f"{np.mean(e):.2f} / {np.mean(d):.1f}" if e else "-")
+        return "| " + " | ".join(cells) + " |"
+
+    tasks = sorted({r["task"] for r in rows}, key=lambda t: (LEVELS.index(difficulty(t)), t))
+    for task in tasks:
+        lines.append(line(task, difficulty(task), [r for r in rows if r["task"] == task]))
+    for level in LEVELS:
+        group = [r for r in rows if r["level"] == level]
+        if group:
+            lines.append(line(f"**{level}**", "", group))
+    lines.append(line("**all**", "", rows))
+    failed = [r for r in rows if "error" in r]
+    for r in failed:
+        lines.append(f"\nepisode {r['task']} seed {r['seed']} {r['camera']} failed: {r['error']}")
+    return "\n".join(lines)
+
+
+def plot(rows: list[dict[str, Any]], methods: tuple[str, ...], path: Path) -> None:
+    """Success per task (bars per method), tasks grouped by Meta-World's difficulty split."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    shown = [m for m in METHODS if m in methods]
+    tasks = sorted({r["task"] for r in rows}, key=lambda t: (LEVELS.index(difficulty(t)), t))
+    x = np.arange(len(tasks))
+    width = 0.8 / max(len(shown), 1)
+    fig, ax = plt.subplots(figsize=(max(6.0, 0.45 * len(tasks) + 2), 4))
+    for i, m in enumerate(shown):
+        rates = []
+        for t in tasks:
+            k, n = _rate([r for r in rows if r["task"] == t], m)
+            rates.append(k / n if n else np.nan)
+        ax.bar(x + (i - (len(shown) - 1) / 2) * width, rates, width, label=m)
+    prev = None
+    for i, t in enumerate(tasks):
+        level = difficulty(t)
+        if level != prev:
+            if prev is not None:
+                ax.axvline(i - 0.5, color="0.5", lw=0.8)
+            ax.text(i - 0.4, 1.08, level, fontsize=8)
+            prev = level
+    ax.set_xticks(x, [t.removesuffix("-v3") for t in tasks], rotation=70, fontsize=7)
+    ax.set_ylim(0, 1.15)
+    ax.set_ylabel("Meta-World success")
+    ax.legend(fontsize=7, loc="lower left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def run(
+    tasks: str,
+    seeds: str,
+    cameras: str,
+    depth: str,
+    methods: str,
+    workers: int,
+    out: Path,
+) -> str:
+    """The benchmark: episodes, then `results.json`, `table.md` and `success.png` in `out`."""
+    method_list = tuple(m.strip() for m in methods.split(",") if m.strip())
+    specs = episode_specs(
+        parse_tasks(tasks),
+        parse_seeds(seeds),
+        [c.strip() for c in cameras.split(",") if c.strip()],
+        depth,
+        out / "episodes",
+        method_list,
+    )
+    out.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    rows = run_episodes(specs, workers)
+    wall = time.perf_counter() - start
+    (out / "results.json").write_text(json.dumps(rows, indent=2, default=str) + "\n")
+    header = (
+        f"Meta-World bench: tasks {tasks}, seeds {seeds}, cameras {cameras}, depth {depth}, "
+        f"{len(specs)} episodes in {wall:.0f} s ({workers} worker(s))\n"
+    )
+    table = header + "\n" + format_table(rows, method_list)
+    (out / "table.md").write_text(table + "\n")
+    plot(rows, method_list, out / "success.png")
+    return f"{table}\n\nresults: {out / 'results.json'}, plot: {out / 'success.png'}"

@@ -1,0 +1,214 @@
+"""Plan bundles from Meta-World: its scripted expert solves a task while a camera films it.
+
+The video runs at 80 / `every` fps (a frame every `every` control steps, 26.7 fps for 3), from
+the reset to `tail_steps` control steps after the first success (or the episode's end). The
+bundle follows the README's contract: `video.mp4`, `depth0.npy` (z-depth, m), with
+`depth="rel"` also `depth/*.npy` (relative depth, `RelativeDepth`), and `meta.json` (camera K and
+`T_base_camera`, `q0`, `joint_names`, `T_base_tcp0`, `effector0`); what really happened goes to
+`ground_truth.npz` (`GroundTruth`, never read by perception) with the Meta-World facts in its
+`scene`: task, seed, camera, the expert's success and the control step of each frame.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass
+from pathlib import Path
+import cv2
+import mujoco
+import numpy as np
+
+from tcidm_core.embodiment import Embodiment
+from tcidm_core.errors import ConfigError, TcidmError
+from tcidm_core.metaworld.env import (
+    CONTROL_HZ,
+    FAR_M,
+    EnvCamera,
+    arm_q,
+    expert_policy,
+    make_env,
+    tcp_pose,
+)
+from tcidm_core.outdir import staged_output
+from tcidm_core.render.ground_truth import FILENAME as GT_FILENAME
+from tcidm_core.render.ground_truth import GroundTruth
+from tcidm_core.render.relative_depth import RelativeDepth
+
+DEPTH_MODES = ("f0", "rel")
+HAND_BODY = "hand"
+"""Meta-World's hand body, which its mocap weld moves; the TCP is fixed on it."""
+
+
+@dataclass(frozen=True)
+class FilmOptions:
+    """What to film: `camera` (one of `env.CAMERAS`), frame size (px), a frame every `every`
+    control steps, `tail_steps` after the first success, at most `max_steps` control steps,
+    `depth` f0 (frame-0 metric depth only) or rel (also per-frame relative depth)."""
+
+    camera: str = "corner"
+    width: int = 480
+    height: int = 480
+    every: int = 3
+    tail_steps: int = 15
+    max_steps: int = 500
+    depth: str = "f0"
+    video: bool = True
+    """False: run and record the expert without rendering (ground truth only, no bundle)."""
+    flicker: float = 0.005
+    drift: float = 0.03
+    blur_px: float = 1.5
+    noise: float = 0.002
+
+    def __post_init__(self) -> None:
+        if self.depth not in DEPTH_MODES:
+            raise ConfigError(f"--depth {self.depth!r}; valid: {list(DEPTH_MODES)}")
+        if self.every < 1 or self.max_steps < 1:
+            raise ConfigError(f"every = {self.every}, max_steps = {self.max_steps}: need >= 1")
+
+
+@dataclass(frozen=True)
+class ExpertRun:
+    """The filmed expert episode: Meta-World's success, the step of the first one (or None) and
+    the control steps filmed."""
+
+    success: bool
+    success_step: int | None
+    steps: int
+    frame_steps: np.ndarray
+
+
+def T_hand_tcp(embodiment: Embodiment, tool: str = "gripper") -> np.ndarray:
+    """The embodiment's TCP site in Meta-World's `hand` body frame (4x4, m)."""
+    model = embodiment.robot_spec().compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    site = model.site(embodiment.arm_for(tool).tcp_site).id
+    body = model.body(HAND_BODY).id
+    T_body, T_site = np.eye(4), np.eye(4)
+    T_body[:3, :3], T_body[:3, 3] = data.xmat[body].reshape(3, 3), data.xpos[body]
+    T_site[:3, :3], T_site[:3, 3] = data.site_xmat[site].reshape(3, 3), data.site_xpos[site]
+    return np.linalg.inv(T_body) @ T_site
+
+
+def film_expert(
+    embodiment: Embodiment, task: str, seed: int, out_dir: Path, options: FilmOptions
+) -> ExpertRun:
+    """Run Meta-World's scripted expert on `task` / `seed`, film it into the bundle `out_dir`
+    (with `options.video` False: only `ground_truth.npz` there)."""
+    env = make_env(task, seed)
+    policy = expert_policy(task)
+    tool = next(iter(embodiment.config.tools))
+    stroke = embodiment.gripper_stroke_m(tool) or 1.0
+    T_ht = T_hand_tcp(embodiment, tool)
+    obs, _ = env.reset()
+    render = options.video
+    cam = EnvCamera(env, options.camera, options.width, options.height) if render else None
+    frames: list[np.ndarray] = []
+    poses, apertures, qs, steps, depths = [], [], [], [], []
+
+    def record(step: int) -> None:
+        mujoco.mj_forward(env.model, env.data)
+        if cam is not None:
+            frames.append(cam.rgb(env.data))
+            if step == 0 or options.depth == "rel":
+                depths.append(cam.depth_m(env.data))
+        poses.append(tcp_pose(env, T_ht))
+        apertures.append(embodiment.measure_effectors(env.model, env.data)[tool])
+        qs.append(arm_q(env, embodiment.joint_names))
+        steps.append(step)
+
+    first: int | None = None
+    step = 0
+    try:
+        record(0)
+        while step < options.max_steps:
+            obs, _, _, truncated, info = env.step(policy.get_action(obs))
+            step += 1
+            if info["success"] and first is None:
+                first = step
+            if step % options.every == 0:
+                record(step)
+            if truncated or (first is not None and step >= first + options.tail_steps):
+                break
+    finally:
+        if cam is not None:
+            cam.close()
+        env.close()
+    run = ExpertRun(first is not None, first, step, np.array(steps))
+    aperture_m = np.array(apertures)
+    times = run.frame_steps / CONTROL_HZ
+    rel = _relative(options, len(steps), seed) if cam is not None else None
+    truth = GroundTruth(
+        times=times,
+        plan_times=times,
+        tool=tool,
+        T_base_tcp=np.stack(poses),
+        aperture_m=aperture_m,
+        aperture=np.clip(aperture_m / stroke, 0.0, 1.0),
+        q=np.stack(qs),
+        joint_names=embodiment.joint_names,
+        seed=seed,
+        options=dataclasses.asdict(options),
+        scene={
+            "task": task,
+            "seed": seed,
+            "camera": options.camera,
+            "expert_success": run.success,
+            "expert_success_step": run.success_step,
+            "expert_steps": run.steps,
+            "frame_steps": run.frame_steps.tolist(),
+        },
+        rel_scale=rel.scale if rel else None,
+        rel_shift=rel.shift if rel else None,
+    )
+    with staged_output(Path(out_dir)) as stage:
+        if cam is None:
+            truth.save(stage / GT_FILENAME)
+            return run
+        meta = {
+            "instruction": f"Meta-World {task} (seed {seed})",
+            "fps": CONTROL_HZ / options.every,
+            "camera": {
+                "width": cam.camera.width,
+                "height": cam.camera.height,
+                "K": cam.camera.K.tolist(),
+                "T_base_camera": cam.camera.T_base_camera.tolist(),
+            },
+            "embodiment": embodiment.name,
+            "joint_names": list(embodiment.joint_names),
+            "q0": truth.q[0].tolist(),
+            "T_base_tcp0": truth.T_base_tcp[0].tolist(),
+            "effector0": {"aperture": float(truth.aperture[0])},
+        }
+        _write_video(stage / "video.mp4", frames, CONTROL_HZ / options.every)
+        np.save(stage / "depth0.npy", depths[0])
+        if rel is not None:
+            (stage / "depth").mkdir()
+            for k, depth in enumerate(depths):
+                np.save(stage / "depth" / f"{k:06d}.npy", rel.frame(k, depth))
+        (stage / "meta.json").write_text(json.dumps(meta, indent=2) + "\n")
+        truth.save(stage / GT_FILENAME)
+    return run
+
+
+def _relative(options: FilmOptions, n: int, seed: int) -> RelativeDepth | None:
+    """The relative-depth stand-in of the bundle (drawn from the seed), or None for f0."""
+    if options.depth != "rel":
+        return None
+    rng = np.random.default_rng([seed, 19])
+    return RelativeDepth.sample(
+        rng, n, options.flicker, options.drift, options.blur_px, options.noise, FAR_M
+    )
+
+
+def _write_video(path: Path, frames: list[np.ndarray], fps: float) -> None:
+    height, width = frames[0].shape[:2]
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter.fourcc(*"mp4v"), fps, (width, height))
+    if not writer.isOpened():
+        raise TcidmError(f"cannot open video file {path} for writing (OpenCV mp4v)")
+    try:
+        for rgb in frames:
+            writer.write(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+    finally:
+        writer.release()
