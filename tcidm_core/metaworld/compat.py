@@ -9,6 +9,8 @@ compiled values. Nothing else of Meta-World is changed.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import mujoco
 import numpy as np
 
@@ -32,8 +34,14 @@ def _reset_mocap_welds(env: object) -> None:
     reset_mocap_welds(env.model)  # type: ignore[attr-defined]
 
 
+ORIGINAL: dict[str, Callable[..., None]] = {}
+"""Meta-World's own `reset_mocap_welds`, kept when the shim replaces it (tests call it)."""
+
+
 def install_shim() -> None:
     """Replace `SawyerMocapBase.reset_mocap_welds` by the slot-wise reset (idempotent)."""
     from metaworld.sawyer_xyz_env import SawyerMocapBase
 
+    if "reset_mocap_welds" not in ORIGINAL:
+        ORIGINAL["reset_mocap_welds"] = SawyerMocapBase.reset_mocap_welds
     SawyerMocapBase.reset_mocap_welds = _reset_mocap_welds  # type: ignore[method-assign]

@@ -1,0 +1,114 @@
+"""Meta-World: the MuJoCo 4 shim, the sawyer_metaworld plugin, bundles and oracle replay."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from tcidm_core.metaworld import INSTALL, available
+
+pytestmark = pytest.mark.skipif(
+    not available(), reason=f"metaworld is not installed; install it with: {INSTALL}"
+)
+
+
+@pytest.fixture(scope="module")
+def robot():  # type: ignore[no-untyped-def]
+    from tcidm_core.registry import load_registry
+
+    return load_registry().create("sawyer_metaworld")
+
+
+def test_shim_writes_the_weld_row_that_meta_world_cannot() -> None:
+    from tcidm_core.metaworld.compat import ORIGINAL, WELD_RELPOSE, WELD_TORQUE_SCALE
+    from tcidm_core.metaworld.env import make_env
+
+    env = make_env("reach-v3", 0)
+    weld = int(np.flatnonzero(env.model.eq_type == mujoco.mjtEq.mjEQ_WELD)[0])
+    assert env.model.eq_data.shape[1] == 12  # MuJoCo 4: Meta-World's 11 values do not fit
+    np.testing.assert_array_equal(env.model.eq_data[weld, :10], WELD_RELPOSE)
+    assert env.model.eq_data[weld, 10] == WELD_TORQUE_SCALE
+    with pytest.raises(ValueError):
+        ORIGINAL["reset_mocap_welds"](env)
+
+
+def test_scripted_reach_succeeds_under_the_shim(robot, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from tcidm_core.metaworld.film import FilmOptions, film_expert
+
+    run = film_expert(robot, "reach-v3", 0, tmp_path / "gt", FilmOptions(video=False))
+    assert run.success and run.success_step is not None and run.success_step < 150
+
+
+def test_tcp_between_the_fingertips_z_out_y_closing(robot) -> None:  # type: ignore[no-untyped-def]
+    model = robot.robot_spec().compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
+    mujoco.mj_forward(model, data)
+    R = data.site("tcp").xmat.reshape(3, 3)
+    p = data.site("tcp").xpos
+    right, left = data.site("rightEndEffector").xpos, data.site("leftEndEffector").xpos
+    np.testing.assert_allclose(p, (right + left) / 2, atol=1e-6)
+    out = p - data.body("hand").xpos  # from the hand out along the fingers
+    assert R[:, 2] @ out / np.linalg.norm(out) > 0.999
+    closing = (left - right) / np.linalg.norm(left - right)
+    assert abs(R[:, 1] @ closing) > 0.999
+    np.testing.assert_allclose(robot.fk(robot.home_q)["gripper"][:3, 3], p, atol=1e-6)
+
+
+def test_aperture_map_holds_in_simulation(robot) -> None:  # type: ignore[no-untyped-def]
+    from tcidm_plugins.sawyer_metaworld import gripper
+
+    model = robot.robot_spec().compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
+    for target in (0.08, 0.05, 0.03, 0.02):
+        for name, value in robot.aperture_ctrl("gripper", np.array([target])).items():
+            data.ctrl[model.actuator(name).id] = value[0]
+        for _ in range(800):
+            mujoco.mj_step(model, data)
+        assert abs(gripper.opening_m(model, data) - target) < 5e-4
+    r, left = gripper.ctrl_from_aperture(np.array([0.06, 0.025]))
+    np.testing.assert_allclose(gripper.aperture_from_ctrl(r, left), [0.06, 0.025], atol=1e-12)
+
+
+def test_bundle_from_meta_world_loads_and_its_camera_is_right(robot, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from tcidm_core.metaworld.film import FilmOptions, film_expert
+    from tcidm_core.perception.bundle import load_bundle
+
+    options = FilmOptions(camera="corner", width=240, height=240, max_steps=12, depth="rel")
+    film_expert(robot, "reach-v3", 0, tmp_path / "b", options)
+    bundle = load_bundle(tmp_path / "b")
+    assert bundle.n_frames == 5 and bundle.embodiment == "sawyer_metaworld"
+    assert bundle.relative_depth is not None and bundle.relative_depth.shape[0] == 5
+    # K, T_base_camera and the half turn: rays cast through the bundle's camera into the same
+    # scene hit where the flipped depth render says (visible geom groups 0-2).
+    from tcidm_core.metaworld.env import make_env
+    from tcidm_core.perception.tool_model import cast_rays
+
+    env = make_env("reach-v3", 0)
+    mujoco.mj_forward(env.model, env.data)
+    v, u = np.mgrid[10:230:20, 10:230:20]
+    uv = np.column_stack([u.ravel(), v.ravel()]).astype(np.float64)
+    groups = np.array([1, 1, 1, 0, 0, 0], np.uint8)
+    _, z_ray, _, _ = cast_rays(env.model, env.data, bundle.camera, uv, groups)
+    z_render = bundle.depth0_m[v.ravel(), u.ravel()]
+    both = (z_ray > 0) & (z_render > 0)
+    assert both.mean() > 0.4  # the upper part is sky (no depth)
+    assert np.mean(np.abs(z_ray[both] - z_render[both]) < 0.01) > 0.95
+
+
+def test_oracle_replay_of_an_easy_task_succeeds(robot, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from tcidm_core.effector import GripperState
+    from tcidm_core.metaworld.film import FilmOptions, T_hand_tcp, film_expert
+    from tcidm_core.metaworld.replay import replay_plan
+    from tcidm_core.render.ground_truth import GroundTruth
+    from tcidm_core.tool_plan import ToolPlan
+
+    film_expert(robot, "drawer-close-v3", 0, tmp_path / "gt", FilmOptions(video=False))
+    truth = GroundTruth.load(tmp_path / "gt")
+    aperture = GripperState.from_metres(truth.aperture_m, robot.gripper_stroke_m("gripper"))
+    plan = ToolPlan.single("gripper", truth.times, truth.T_base_tcp, aperture)
+    result = replay_plan(robot, "drawer-close-v3", 0, plan, truth.q[0], T_hand_tcp(robot))
+    assert result.execution.success
+    assert result.execution.tcp_err_m.mean() < 0.035  # 2.7 cm measured (pushing the drawer)
