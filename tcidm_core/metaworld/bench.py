@@ -119,7 +119,8 @@ def _episode(spec: EpisodeSpec) -> dict[str, Any]:
             100 * np.linalg.norm(T[:, :3, 3] - truth.T_base_tcp[:, :3, 3], axis=1).mean()
         )
         row[f"{method}_err_deg"] = float(np.mean(_angle_deg(T, truth.T_base_tcp)))
-        rep = replay_plan(robot, spec.task, spec.seed, result.plan, bundle.q0, T_ht)
+        q0 = bundle.q0 if bundle.q0 is not None else robot.home_q
+        rep = replay_plan(robot, spec.task, spec.seed, result.plan, q0, T_ht)
         row.update(_replay_row(method, rep))
     return row
 

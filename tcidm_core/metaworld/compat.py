@@ -44,4 +44,4 @@ def install_shim() -> None:
 
     if "reset_mocap_welds" not in ORIGINAL:
         ORIGINAL["reset_mocap_welds"] = SawyerMocapBase.reset_mocap_welds
-    SawyerMocapBase.reset_mocap_welds = _reset_mocap_welds  # type: ignore[method-assign]
+    SawyerMocapBase.reset_mocap_welds = _reset_mocap_welds  # type: ignore[method-assign,assignment]

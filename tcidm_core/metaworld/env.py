@@ -45,7 +45,8 @@ def expert_policy(task: str) -> Any:
     require()
     from metaworld.policies import ENV_POLICY_MAP
 
-    return ENV_POLICY_MAP[task]()
+    policy: Any = ENV_POLICY_MAP[task]
+    return policy()
 
 
 class EnvCamera:

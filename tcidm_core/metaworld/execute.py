@@ -19,10 +19,11 @@ import numpy as np
 
 from tcidm_core.metaworld.env import CONTROL_HZ, make_env, tcp_pose
 
-GAIN = 0.15
+GAIN = 0.05
 """Share of the current TCP error added to the mocap target's integral each control step."""
-LEAD_S = 0.025
-"""The mocap leads the planned TCP by this much (s): the weld's lag (solref 0.02 s)."""
+LEAD_S = 0.0
+"""How far (s) the mocap leads the planned TCP. Oracle replay, MT50: lead 0.025 s with gain
+0.15 solved 40 of 50 at held-out seed 1, lead 0 with gain 0.05 43 of 50 (chosen on seed 0)."""
 
 
 @dataclass(frozen=True)
@@ -68,7 +69,9 @@ def execute_positions(
             integral += gain * (p_ref - p_now)
             target = _at(times_s, p_base_tcp, t_next) - (p_now - hand_now) + integral
             move = (target - env.data.mocap_pos[0]) / env.action_scale
-            k = min(int(np.searchsorted(times_s, step / CONTROL_HZ, side="right")) - 1, len(closed) - 1)
+            k = min(
+                int(np.searchsorted(times_s, step / CONTROL_HZ, side="right")) - 1, len(closed) - 1
+            )
             effort = 1.0 if closed[max(k, 0)] else -1.0
             _, _, _, truncated, info = env.step(np.append(np.clip(move, -1.0, 1.0), effort))
             step += 1

@@ -39,8 +39,10 @@ def replay_plan(
     q0: np.ndarray,
     T_hand_tcp: np.ndarray,
     max_steps: int = 500,
+    **controller: float,
 ) -> Replay:
-    """Solve `plan` on `embodiment` from `q0`, execute it in Meta-World's `task` / `seed`."""
+    """Solve `plan` on `embodiment` from `q0`, execute it in Meta-World's `task` / `seed`
+    (`controller`: `gain`, `lead_s` of `execute_positions`)."""
     joint_plan = embodiment.solve(plan, q0=q0)
     tool = plan.tools[0]
     p = np.stack([embodiment.fk(q)[tool.name][:3, 3] for q in joint_plan.q])
@@ -48,5 +50,7 @@ def replay_plan(
         closed = np.asarray(embodiment.grip_closed(tool.effector.aperture), dtype=bool)
     else:
         closed = np.zeros(plan.n_frames, dtype=bool)
-    execution = execute_positions(task, seed, plan.times, p, closed, T_hand_tcp, max_steps)
+    execution = execute_positions(
+        task, seed, plan.times, p, closed, T_hand_tcp, max_steps, **controller
+    )
     return Replay(execution, int((~joint_plan.reachable).sum()))
