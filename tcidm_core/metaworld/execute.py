@@ -5,7 +5,8 @@ Meta-World's arm is a mocap weld: an action is a mocap displacement (x, y, z in 
 The hand's orientation is fixed by the environment, so a plan is followed by its TCP positions.
 The tracking controller puts the mocap where the hand must be at the next control step (the
 planned TCP minus the TCP's current offset from the hand) plus the integral of the TCP's error
-(`gain` of it per step), which the weld's sag, lag and contact forces leave. The
+(`gain` of it per step), which the weld's sag, lag and contact forces leave; the integral keeps
+only what the action's clip (1 cm a step) and Meta-World's mocap bounds let through. The
 gripper follows the plan's binary open/closed command. Meta-World's unmodified physics and its
 `info["success"]` decide; an episode counts as solved if it succeeds at any step (the usual
 Meta-World protocol), within `max_steps` (500) control steps.
@@ -67,14 +68,16 @@ def execute_positions(
                 errors.append(float(np.linalg.norm(p_ref - p_now)))
             hand_now = env.data.body("hand").xpos
             integral += gain * (p_ref - p_now)
-            target = _at(times_s, p_base_tcp, t_next) - (p_now - hand_now) + integral
-            move = (target - env.data.mocap_pos[0]) / env.action_scale
+            feedforward = _at(times_s, p_base_tcp, t_next) - (p_now - hand_now)
+            move = (feedforward + integral - env.data.mocap_pos[0]) / env.action_scale
             k = min(
                 int(np.searchsorted(times_s, step / CONTROL_HZ, side="right")) - 1, len(closed) - 1
             )
             effort = 1.0 if closed[max(k, 0)] else -1.0
             _, _, _, truncated, info = env.step(np.append(np.clip(move, -1.0, 1.0), effort))
             step += 1
+            # Anti-windup: the integral keeps only what the action and workspace clips let through.
+            integral = env.data.mocap_pos[0] - feedforward
             if info["success"]:
                 first = step
                 break
