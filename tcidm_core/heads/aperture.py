@@ -2,9 +2,10 @@
 
 - `learned`: the `GripperHead` on aligned crops of the video at the perceived TCP poses.
 - `geometric`: the articulated tool-model fit of the perception branch (finger opening that best
-  explains the tool's depth pixels); it needs metric depth at every frame, else it holds frame 0.
+  explains the tool's depth pixels, or the arm silhouette fit's opening with frame-0 depth); without
+  such a per-frame measurement it holds frame 0.
 - `fused`: both, weighed by what each sees (`tcidm_core.heads.fusion`); with depth at frame 0
-  only it is the learned head.
+  only and no arm fit it is the learned head.
 - `scripted`: the bundle's own `ground_truth.npz` (rendered bundles only; for tests).
 """
 
