@@ -84,14 +84,21 @@ def test_bundle_from_meta_world_loads_and_its_camera_is_right(robot, tmp_path) -
     # K, T_base_camera and the half turn: rays cast through the bundle's camera into the same
     # scene hit where the flipped depth render says (visible geom groups 0-2).
     from tcidm_core.metaworld.env import make_env
-    from tcidm_core.perception.tool_model import cast_rays
 
     env = make_env("reach-v3", 0)
     mujoco.mj_forward(env.model, env.data)
     v, u = np.mgrid[10:230:20, 10:230:20]
     uv = np.column_stack([u.ravel(), v.ravel()]).astype(np.float64)
     groups = np.array([1, 1, 1, 0, 0, 0], np.uint8)
-    _, z_ray, _, _ = cast_rays(env.model, env.data, bundle.camera, uv, groups)
+    cam = bundle.camera
+    rays = cam.backproject(uv, np.ones(len(uv))) @ cam.T_base_camera[:3, :3].T  # unit z-depth
+    geom = np.zeros(1, np.int32)
+    z_ray = np.array(
+        [
+            mujoco.mj_ray(env.model, env.data, cam.T_base_camera[:3, 3], r, groups, 1, -1, geom)
+            for r in rays
+        ]
+    )
     z_render = bundle.depth0_m[v.ravel(), u.ravel()]
     both = (z_ray > 0) & (z_render > 0)
     assert both.mean() > 0.4  # the upper part is sky (no depth)
