@@ -344,13 +344,9 @@ class ArmSilhouetteRefiner:
         """Per step: the lines' mean offset (px) at frame 0, read as every later frame is."""
         for step in self._steps():
             self.bias_px.append(self._mean_offset(self._lines(frame, step), step))
-        lines = self._lines(frame, self._steps()[-1])
-        self.tool_weight = 0.0
-        """The tool's agreeing line weight (px^-2) in measured frames (a running mean)."""
-        if lines is not None:
-            r = lines.offset - self.bias_px[-1]
-            good = self.arm.tool_body[lines.body] & (np.abs(r) < 1.5 * self._steps()[-1])
-            self.tool_weight = float(lines.weight[good].sum())
+        self.tool_weight: float | None = None
+        """The tool's agreeing line weight (px^-2) in measured frames (a running mean from the
+        first fitted frame: frame 0's own colours, learnt on it, would agree too well)."""
 
     def _mean_offset(self, lines: ArmLines | None, step_px: float) -> float:
         """The lines' weighted mean offset (px; 0 without lines), under the fit's Huber loss
@@ -739,6 +735,8 @@ class ArmSilhouetteRefiner:
         lost = self.status == "extrapolated"
         opening0 = self.opening
         q = self._fit_frame(tracker, frame, uv, q_pred, q_pred, info_pred, depth)
+        if self.tool_weight is None:  # the first frame after frame 0, where the tool is seen
+            self.tool_weight = self.tool_agreement
         measured = self.seen and self.tool_agreement >= self.options.seen_share * self.tool_weight
         self.lost_frames = self.lost_frames + 1 if lost else 0
         search = lost and (measured or self.lost_frames % self.options.reacquire_every == 1)
