@@ -142,24 +142,43 @@ def run_scene(spec: SceneSpec) -> list[dict[str, Any]]:
             "rot_deg": dr.tolist(),
         }
         row.update(
-            _aperture_scores(track.effector, gt.aperture, embodiment.gripper_stroke_m(track.name))
+            _aperture_scores(
+                track.effector,
+                gt.aperture,
+                embodiment.gripper_stroke_m(track.name),
+                command_threshold(embodiment.config.effector),
+            )
         )
         rows.append(row)
     done.write_text(json.dumps(rows))
     return rows
 
 
-def _aperture_scores(effector: Any, truth: np.ndarray, stroke_m: float | None) -> dict[str, float]:
-    """Aperture MAE (mm) and the share of the true open/close events found within +-2 frames."""
+def command_threshold(effector_config: dict[str, Any]) -> float:
+    """The normalised aperture at which the robot's gripper command changes: mid-way between the
+    binary command's `close_below` and `open_above` (the 2F-85's defaults 0.7 / 0.85)."""
+    return 0.5 * (
+        float(effector_config.get("close_below", 0.7))
+        + float(effector_config.get("open_above", 0.85))
+    )
+
+
+def _aperture_scores(
+    effector: Any, truth: np.ndarray, stroke_m: float | None, threshold: float
+) -> dict[str, float]:
+    """Aperture MAE (mm), the share of the true open/close events (crossings of `threshold`, the
+    command's level: a clip that carries the cube throughout has none) found within +-2 frames,
+    and the predicted crossings that match no true one."""
     aperture = getattr(effector, "aperture", None)
     if aperture is None or not stroke_m:
         return {"aperture_mae_mm": float("nan"), "events_ok": float("nan"), "events": 0}
-    score = score_aperture(np.asarray(aperture), truth, stroke_m)
+    score = score_aperture(np.asarray(aperture), truth, stroke_m, threshold)
     errors = np.array(score.event_errors)
     return {
         "aperture_mae_mm": score.mae_m * 1e3,
         "events_ok": float(np.mean(errors <= 2)) if errors.size else float("nan"),
         "events": int(errors.size),
+        "spurious": int(score.spurious_events),
     }
 
 
@@ -227,7 +246,8 @@ def format_table(
         f"randomized perception suite: {per_condition} fresh scenes per condition, seeds from "
         f"{first_seed} (position cm, rotation deg; means over scenes of per-frame means)",
         f"{'condition':<29} {'method':<13} {'pos':>6} {'worst':>6} {'final':>6} {'rot':>6} "
-        f"{'worst':>6} {'final':>6} {'unmeas%':>7} {'apMAE':>6} {'ev±2':>5} {'ms/fr':>6}",
+        f"{'worst':>6} {'final':>6} {'unmeas%':>7} {'apMAE':>6} {'ev±2':>7} {'spur':>4} "
+        f"{'ms/fr':>6}",
     ]
     for name in names:
         for method in METHODS:
@@ -244,7 +264,8 @@ def format_table(
                 f"{col('rot_mean').mean():6.2f} {col('rot_mean').max():6.2f} "
                 f"{col('rot_final').mean():6.2f} {100 * col('not_measured').mean():7.1f} "
                 f"{np.nanmean(col('aperture_mae_mm')):6.1f} "
-                f"{_event_share(rs):>5s} {col('ms').mean():6.0f}"
+                f"{_event_share(rs):>7s} {sum(r.get('spurious', 0) for r in rs):4d} "
+                f"{col('ms').mean():6.0f}"
             )
     lines.append("default per scene (pos mean cm / rot mean deg / not measured %):")
     for r in rows:
@@ -257,12 +278,12 @@ def format_table(
 
 
 def _event_share(rows: list[dict[str, Any]]) -> str:
-    """Events within +-2 frames over all scenes' true events ("-" without events)."""
+    """True events found within +-2 frames / all scenes' true events ("-" without events)."""
     total = sum(r["events"] for r in rows)
     if not total:
         return "-"
     hits = sum(r["events_ok"] * r["events"] for r in rows if r["events"])
-    return f"{100 * hits / total:.0f}"
+    return f"{round(hits)}/{total}"
 
 
 def plot_distribution(path: Path, rows: list[dict[str, Any]], names: list[str]) -> Path:

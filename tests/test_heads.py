@@ -95,6 +95,13 @@ def test_events_and_scores_count_open_close_timing_in_frames() -> None:
     assert score.mae_m == pytest.approx(4 * 0.4 / 70 * 0.085)
     never = score_aperture(np.ones(70), truth, stroke_m=0.085)
     assert never.max_event_error == float("inf")
+    # A clip that carries the cube throughout: the simulation's noise about the held level is no
+    # event; a reading that opens is a spurious one at the level the robot acts on.
+    held = 0.59 + 0.002 * np.sin(np.arange(70))
+    assert score_aperture(held, held[::-1], 0.085).event_errors == ()
+    opens = np.r_[np.full(35, 0.59), np.ones(35)]
+    assert score_aperture(opens, held, 0.085).event_errors == ()
+    assert score_aperture(opens, held, 0.085, threshold=0.775).spurious_events == 1
 
 
 def test_closing_axis_visibility_is_one_across_the_view_and_zero_along_the_ray() -> None:

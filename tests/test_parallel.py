@@ -177,8 +177,11 @@ def test_batch_on_two_workers_writes_what_serial_writes(
     for name in ("seed2", "seed3"):
         on_ray = ToolPlan.load(outs["ray"] / name / "tool_plan.json").tools[0]
         serial = ToolPlan.load(outs["serial"] / name / "tool_plan.json").tools[0]
-        np.testing.assert_array_equal(on_ray.T_base_tcp, serial.T_base_tcp)
-        np.testing.assert_array_equal(on_ray.effector.aperture_m, serial.effector.aperture_m)
+        # Worker processes may run other BLAS / torch thread counts: equal to rounding.
+        np.testing.assert_allclose(on_ray.T_base_tcp, serial.T_base_tcp, atol=1e-9)
+        np.testing.assert_allclose(
+            on_ray.effector.aperture_m, serial.effector.aperture_m, atol=1e-7
+        )
 
 
 @pytest.mark.parametrize(

@@ -63,9 +63,10 @@ def test_the_suite_covers_the_issue_conditions_and_tables_rows() -> None:
         "aperture_mae_mm": 2.0,
         "events_ok": 0.5,
         "events": 2,
+        "spurious": 1,
         "ms": 100.0,
     }
     table = format_table([row, {**row, "seed": 2, "pos_mean": 1.5}], ["exact depth"], 1, 2)
     line = next(x for x in table.splitlines() if x.startswith("exact depth"))
     assert line.split()[3:6] == ["1.00", "1.50", "0.20"], line  # mean, worst scene, final
-    assert " 50 " in line  # events within +-2 frames, over both scenes' events
+    assert " 2/4    2 " in line  # events within +-2 frames over both scenes' events, spurious

@@ -149,7 +149,9 @@ def test_demo_scene_is_the_one_before_the_randomized_family(
     gt = GroundTruth.load(bundle)
     # Every drawn value as before; new fields (e.g. `task.face_dir`) only add keys.
     _assert_contains(json.loads(json.dumps(gt.scene)), json.loads(str(ref["scene"])))
-    assert json.loads((bundle / "meta.json").read_text()) == json.loads(str(ref["meta"]))
+    meta, ref_meta = json.loads((bundle / "meta.json").read_text()), json.loads(str(ref["meta"]))
+    assert meta.keys() == ref_meta.keys()
+    _assert_contains(meta, ref_meta, "meta")
     np.testing.assert_allclose(gt.q, ref["q"], atol=1e-9)
     np.testing.assert_allclose(gt.T_base_tcp, ref["T_base_tcp"], atol=1e-9)
     np.testing.assert_allclose(np.load(bundle / "depth0.npy"), ref["depth0"], atol=1e-4)
@@ -171,6 +173,8 @@ def _assert_contains(new: object, old: object, where: str = "scene") -> None:
         assert isinstance(new, list) and len(new) == len(old), where
         for i, (a, b) in enumerate(zip(new, old)):
             _assert_contains(a, b, f"{where}[{i}]")
+    elif isinstance(old, float):  # FK and IK round differently across BLAS builds
+        assert new == pytest.approx(old, abs=1e-9), f"{where}: {new!r} != {old!r}"
     else:
         assert new == old, f"{where}: {new!r} != {old!r}"
 

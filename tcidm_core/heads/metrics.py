@@ -37,16 +37,23 @@ class ApertureScore:
         return max(self.event_errors, default=0.0)
 
 
+MIN_EVENT_RANGE = 0.1
+"""Smallest range of a true aperture (normalised) whose mid-level makes events: a clip that holds
+one level (a carried cube: 0.589-0.591) has no events, only simulation noise about that level."""
+
+
 def score_aperture(
     predicted: np.ndarray, truth: np.ndarray, stroke_m: float, threshold: float | None = None
 ) -> ApertureScore:
     """Normalised apertures (N,) -> score. Events cross `threshold` (default: mid-way between the
-    truth's open and closed levels)."""
+    truth's open and closed levels; a truth that spans less than `MIN_EVENT_RANGE` then has no
+    events, true or predicted: pass the level the robot acts on to count spurious crossings)."""
     predicted, truth = np.asarray(predicted, float), np.asarray(truth, float)
+    flat = threshold is None and float(truth.max() - truth.min()) < MIN_EVENT_RANGE
     if threshold is None:
         threshold = 0.5 * (truth.max() + truth.min())
-    true_events = events(truth, threshold)
-    pred_events = events(predicted, threshold)
+    true_events = [] if flat else events(truth, threshold)
+    pred_events = [] if flat else events(predicted, threshold)
     errors = []
     used: set[int] = set()
     for ev in true_events:
