@@ -78,6 +78,8 @@ def run_bench(what: str, registry: Registry, args: argparse.Namespace) -> str:
         overrides = [*(args.set or []), "effector.source=geometric"]
         embodiment = registry.create(args.embodiment, overrides=overrides)
         cache = Path(args.cache or "tcidm_out/bench_scenes")
+        randomized = args.suite == "randomized"  # gripper-head only: pick-place returned above
+        first = 10_000 + int(time.time()) % 1_000_000 * 100 if randomized else 1000
         return run_pick_place(
             embodiment,
             args.scenes or 10,
@@ -85,7 +87,8 @@ def run_bench(what: str, registry: Registry, args: argparse.Namespace) -> str:
             height,
             cache,
             what == "pick-place",
-            first_seed=1000 if args.first_seed is None else args.first_seed,
+            first_seed=first if args.first_seed is None else args.first_seed,
+            scene="randomized" if randomized else "demo",
         )
     if what == "parallel":
         from tcidm_core.bench_parallel import run as run_parallel

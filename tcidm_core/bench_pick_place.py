@@ -1,7 +1,9 @@
 """`tcidm bench pick-place` / `tcidm bench gripper-head`: the aperture heads on held-out renders.
 
 Each scene (seed >= 1000: never used to train the shipped head) is rendered like the demo's plan
-video (relative depth with 0.5 % flicker), its TCP trajectory perceived once, and the aperture
+video (relative depth with 0.5 % flicker), or with `scene="randomized"` from the randomized family
+(`tcidm render --scene randomized`, relative depth with 1 % correlated error; seeds outside the
+head's training seeds 5000-5039), its TCP trajectory perceived once, and the aperture
 read by each head side by side on that same trajectory: the learned head, the geometric head
 (articulated tool-model fit), the two fused, and the ground truth. `pick-place` then executes each in MuJoCo and
 counts successes (cube lifted, placed within 2 cm); `gripper-head` only scores the apertures.
@@ -28,7 +30,9 @@ from tcidm_core.tool_plan import ToolPlan
 
 HEADS = ("learned", "geometric", "fused", "ground truth")
 FIRST_SEED = 1000
-"""Held-out scenes start here: the shipped head trained on seeds 100-119 and 200-219."""
+"""Held-out scenes start here: the shipped head trained on seeds 100-119 and 200-219 (demo
+scenes) and 5000-5039 (randomized scenes)."""
+RANDOMIZED_TRAINING_SEEDS = range(5000, 5040)
 
 
 @dataclass
@@ -43,20 +47,28 @@ class Scene:
     q0: np.ndarray
 
 
-def _texture(seed: int) -> str:
+def _texture(seed: int, scene: str = "demo") -> str:
+    if scene == "randomized":
+        return "random"
     return "textured" if seed % 3 == 2 else "dark"
 
 
-def perceive_scene(
-    embodiment: Embodiment, cache: Path, seed: int, width: int, height: int, flicker: float
-) -> Scene:
-    """Render (or reuse) the scene's bundle, perceive it, and read the aperture with each head."""
-    from tcidm_core.perception.bundle import load_bundle
-    from tcidm_core.perception.pipeline import perceive
-    from tcidm_core.render import GroundTruth, RenderOptions, plan_scene, render_bundle
-    from tcidm_core.render.ground_truth import FILENAME
+def scene_options(seed: int, width: int, height: int, flicker: float, scene: str) -> Any:
+    """The render options of a bench scene: the demo's (relative depth with `flicker`, dark or
+    textured gripper by seed) or the randomized family's (1 % correlated affine depth error)."""
+    from tcidm_core.render import RenderOptions
+    from tcidm_core.render.depth_conditions import render_options_for
 
-    options = RenderOptions(
+    if scene == "randomized":
+        return render_options_for(
+            "affine_depth_1pct",
+            seed=seed,
+            width=width,
+            height=height,
+            scene="randomized",
+            gt_masks=False,
+        )
+    return RenderOptions(
         seed=seed,
         width=width,
         height=height,
@@ -65,7 +77,26 @@ def perceive_scene(
         gt_masks=False,
         gripper_texture=_texture(seed),  # type: ignore[arg-type]
     )
-    folder = cache / f"seed{seed}_{width}x{height}"
+
+
+def perceive_scene(
+    embodiment: Embodiment,
+    cache: Path,
+    seed: int,
+    width: int,
+    height: int,
+    flicker: float,
+    scene: str = "demo",
+) -> Scene:
+    """Render (or reuse) the scene's bundle, perceive it, and read the aperture with each head."""
+    from tcidm_core.perception.bundle import load_bundle
+    from tcidm_core.perception.pipeline import perceive
+    from tcidm_core.render import GroundTruth, plan_scene, render_bundle
+    from tcidm_core.render.ground_truth import FILENAME
+
+    options = scene_options(seed, width, height, flicker, scene)
+    prefix = "randomized_" if scene == "randomized" else ""
+    folder = cache / f"{prefix}seed{seed}_{width}x{height}"
     if not (folder / FILENAME).is_file():
         render_bundle(embodiment, folder, options, progress=False)
     variation = plan_scene(embodiment, options).variation
@@ -115,13 +146,18 @@ def run(
     execute: bool = True,
     flicker: float = 0.005,
     first_seed: int = FIRST_SEED,
+    scene: str = "demo",
 ) -> str:
     """`embodiment` must be configured with `[effector].source = "geometric"`; scenes are seeds
-    `first_seed` onwards."""
-    if first_seed < FIRST_SEED:
+    `first_seed` onwards, of the demo's family or (`scene="randomized"`) the randomized one."""
+    seeds = range(first_seed, first_seed + scenes)
+    if first_seed < FIRST_SEED or (
+        scene == "randomized" and set(seeds) & set(RANDOMIZED_TRAINING_SEEDS)
+    ):
         raise ConfigError(
-            f"--first-seed {first_seed}: seeds below {FIRST_SEED} include the aperture head's "
-            f"training scenes; use >= {FIRST_SEED}"
+            f"--first-seed {first_seed}: seeds below {FIRST_SEED} and randomized seeds "
+            f"{RANDOMIZED_TRAINING_SEEDS.start}-{RANDOMIZED_TRAINING_SEEDS.stop - 1} are the "
+            f"aperture head's training scenes; use >= {FIRST_SEED}, outside that range"
         )
     from tcidm_core.demos.pick_place import run_pick_place
     from tcidm_core.render.expert import gripper_tool
@@ -134,24 +170,29 @@ def run(
     rows = []
     for k in range(scenes):
         seed = first_seed + k
-        scene = perceive_scene(embodiment, cache, seed, width, height, flicker)
-        rates.append(scene.learned_fps)
-        cells = [f"{seed:>5d} {_texture(seed):>8s}"]
+        scene_k = perceive_scene(embodiment, cache, seed, width, height, flicker, scene)
+        rates.append(scene_k.learned_fps)
+        cells = [f"{seed:>5d} {_texture(seed, scene):>8s}"]
         for head in HEADS:
-            scores[head].append(score_aperture(scene.apertures[head], scene.truth, stroke))
+            scores[head].append(score_aperture(scene_k.apertures[head], scene_k.truth, stroke))
             if execute:
-                plan = with_aperture(scene.plan, scene.apertures[head], stroke)
+                plan = with_aperture(scene_k.plan, scene_k.apertures[head], stroke)
                 out = run_pick_place(
-                    embodiment, scene.task, plan=plan, q0=scene.q0, obstacles=scene.distractors
+                    embodiment,
+                    scene_k.task,
+                    plan=plan,
+                    q0=scene_k.q0,
+                    obstacles=scene_k.distractors,
                 )
                 outcomes[head].append((out.success, out.final_error_m))
                 mark = "ok  " if out.success else "FAIL"
                 cells.append(f"{mark} {out.final_error_m * 100:5.1f} cm")
         rows.append(" | ".join(cells))
+    depth = "1 % correlated error" if scene == "randomized" else f"{flicker * 100:g} % flicker"
     lines = [
-        f"pick-place benchmark: {embodiment.name}, {scenes} held-out scenes (seeds "
+        f"pick-place benchmark: {embodiment.name}, {scenes} held-out {scene} scenes (seeds "
         f"{first_seed}-{first_seed + scenes - 1}), {width}x{height}, relative depth with "
-        f"{flicker * 100:g} % flicker; TCP perceived once per scene, aperture from each head"
+        f"{depth}; TCP perceived once per scene, aperture from each head"
     ]
     if execute:
         lines += [

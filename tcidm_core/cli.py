@@ -529,8 +529,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--suite",
         choices=["fixed", "randomized"],
         default="fixed",
-        help="perception, pick-place: the 6 fixed bench scenes (default) or fresh randomized "
-        "scenes (`tcidm render --scene randomized`), seeds drawn per run unless --first-seed",
+        help="perception, pick-place, gripper-head: the fixed bench scenes (default) or fresh "
+        "randomized scenes (`tcidm render --scene randomized`), seeds drawn per run unless "
+        "--first-seed (gripper-head: every head on the same randomized bundles)",
     )
     p.add_argument(
         "--scenes",

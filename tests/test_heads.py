@@ -345,6 +345,10 @@ def test_aperture_bench_refuses_seeds_the_head_trained_on(
     err = capsys.readouterr().err
     assert "--first-seed 105" in err and ">= 1000" in err
     assert not any(tmp_path.iterdir())  # nothing rendered
+    randomized = ["bench", "gripper-head", "--suite", "randomized", "--first-seed", "5030"]
+    assert main([*randomized, "--scenes", "3", "--cache", str(tmp_path)]) == 2
+    assert "5000-5039" in capsys.readouterr().err  # the randomized scenes it trained on
+    assert not any(tmp_path.iterdir())
 
 
 def test_hog_encodes_large_sets_in_batches_with_the_same_features() -> None:
