@@ -177,11 +177,24 @@ class Embodiment(ABC):
         return {tool: poses[self.tcp_frame(tool)] for tool in self.config.tools}
 
     def check_q(self, q: np.ndarray, what: str = "q0") -> np.ndarray:
+        """`q` (rad or m) as a vector of this robot's joints within their ranges (1 mrad of
+        slack: a simulated state sits on its limits), else a `JointMismatchError`."""
         q = np.asarray(q, dtype=np.float64).reshape(-1)
         if q.shape[0] != len(self.joint_names):
             raise JointMismatchError(
                 f"{what}: {q.shape[0]} joint values, {self.name} has {len(self.joint_names)} "
                 f"joints {list(self.joint_names)}"
+            )
+        lim = self.limits
+        bad = np.flatnonzero(~(np.isfinite(q) & (q >= lim.lower - 1e-3) & (q <= lim.upper + 1e-3)))
+        if bad.size:
+            cells = [
+                f"{self.joint_names[j]} = {q[j]:.4g} (range [{lim.lower[j]:.4g}, {lim.upper[j]:.4g}])"
+                for j in bad[:3]
+            ]
+            more = f" and {bad.size - 3} more" if bad.size > 3 else ""
+            raise JointMismatchError(
+                f"{what}: outside {self.name}'s joint ranges: {', '.join(cells)}{more}"
             )
         return q
 

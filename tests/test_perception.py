@@ -19,6 +19,7 @@ from tcidm_core.bench_perception import pose_errors
 from tcidm_core.cli import main
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.errors import (
+    BundleError,
     CameraError,
     DepthError,
     JointMismatchError,
@@ -227,6 +228,54 @@ def test_q0_of_the_wrong_length(
     _fails(capsys, folder, tmp_path, "3 joint values")
     with pytest.raises(JointMismatchError):
         perceive(load_bundle(folder), franka)
+
+
+def test_q0_outside_the_joint_ranges_is_refused_before_perception(
+    franka: Embodiment, bundle_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    folder = _copy(bundle_dir, tmp_path)
+    _edit_meta(folder, q0=[9.0] * 7)
+    _fails(capsys, folder, tmp_path, "panda_joint1 = 9 (range [-2.897, 2.897])")
+    with pytest.raises(JointMismatchError, match="and 4 more"):
+        franka.check_q(np.full(7, 9.0), "q0")
+    np.testing.assert_array_equal(franka.check_q(franka.home_q), franka.home_q)
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"effector0": {"gripper": {"aperture": "wide"}}}, "aperture: 'wide'; expected a number"),
+        ({"effector0": {"aperture": 1.7}}, "effector0.aperture: 1.7; expected a number in [0, 1]"),
+        ({"effector0": [0.5]}, "effector0: expected an object"),
+    ],
+)
+def test_bad_effector0(
+    bundle_dir: Path,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    change: dict,
+    message: str,
+) -> None:
+    folder = _copy(bundle_dir, tmp_path)
+    _edit_meta(folder, **change)
+    _fails(capsys, folder, tmp_path, message)
+    with pytest.raises(BundleError):
+        load_bundle(folder)
+
+
+@pytest.mark.parametrize(
+    ("damage", "message"),
+    [("not json", "malformed JSON"), ("missing", "no meta.json")],
+)
+def test_a_bundle_without_readable_meta_is_named_as_a_bundle(
+    bundle_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], damage: str, message: str
+) -> None:
+    folder = _copy(bundle_dir, tmp_path)
+    if damage == "missing":
+        (folder / "meta.json").unlink()  # not taken for a folder holding tool_plan.json
+    else:
+        (folder / "meta.json").write_text("{not json")
+    _fails(capsys, folder, tmp_path, message)
 
 
 def test_tool_not_visible_in_frame_0(

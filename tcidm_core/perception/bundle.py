@@ -152,7 +152,8 @@ def _read_relative_depth(folder: Path, n: int, height: int, width: int) -> np.nd
     return out
 
 
-def _read_meta(folder: Path) -> dict[str, Any]:
+def read_meta(folder: Path) -> dict[str, Any]:
+    """A bundle's `meta.json` as a dict with its required keys, or a specific error."""
     path = folder / "meta.json"
     if not path.is_file():
         raise MissingFileError(f"{folder}: no meta.json")
@@ -204,12 +205,38 @@ def _poses_by_tool(value: Any, what: str) -> dict[str, np.ndarray]:
     return out
 
 
+def _effector0(value: Any) -> dict[str, dict[str, Any]]:
+    """meta.json `effector0` by tool ("" for one untargeted state); an `aperture` must be a
+    normalised opening (0 closed .. 1 open)."""
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise BundleError(f"meta.json effector0: expected an object, got {value!r}")
+    states = value if any(isinstance(v, dict) for v in value.values()) else {"": value}
+    for tool, state in states.items():
+        where = f"effector0[{tool!r}]" if tool else "effector0"
+        if not isinstance(state, dict):
+            raise BundleError(f"meta.json {where}: expected an object, got {state!r}")
+        a = state.get("aperture")
+        if a is not None and (
+            isinstance(a, bool)
+            or not isinstance(a, (int, float))
+            or not np.isfinite(a)
+            or not -1e-3 <= a <= 1.0 + 1e-3
+        ):
+            raise BundleError(
+                f"meta.json {where}.aperture: {a!r}; expected a number in [0, 1] (the "
+                "normalised opening: 0 closed, 1 open)"
+            )
+    return states
+
+
 def load_bundle(path: str | Path) -> PlanBundle:
     """Load and check a bundle. Embodiment-specific checks (joint count, visibility) come later."""
     folder = Path(path)
     if not folder.is_dir():
         raise MissingFileError(f"plan bundle folder not found: {folder}")
-    meta = _read_meta(folder)
+    meta = read_meta(folder)
     fps = meta["fps"]
     if not isinstance(fps, (int, float)) or fps <= 0:
         raise BundleError(f"meta.json fps: expected a positive number, got {fps!r}")
@@ -228,9 +255,7 @@ def load_bundle(path: str | Path) -> PlanBundle:
             q0_arr = as_array(q0, (None,), "meta.json q0")
         except PlanValidationError as exc:
             raise BundleError(str(exc)) from None
-    effector0 = meta.get("effector0") or {}
-    if effector0 and not any(isinstance(v, dict) for v in effector0.values()):
-        effector0 = {"": effector0}
+    effector0 = _effector0(meta.get("effector0"))
     camera_poses = meta.get("camera_poses")
     relative_kind = meta.get("relative_kind", "depth")
     if relative_kind not in RELATIVE_KINDS:

@@ -15,9 +15,13 @@ from tcidm_core.perception.overlay import write_overlay
 from tcidm_core.perception.pipeline import PerceptionResult, PerceptionSettings, perceive
 from tcidm_core.registry import Registry
 
+BUNDLE_FILES = ("meta.json", "video.mp4", "frames", "depth0.npy", "depth0.png")
+"""Any of these makes a folder a plan bundle (loading then names what it lacks)."""
+
 
 def is_bundle(path: Path) -> bool:
-    return path.is_dir() and (path / "meta.json").is_file()
+    """A folder with any plan-bundle file (a folder with only tool_plan.json is a ToolPlan)."""
+    return path.is_dir() and any((path / name).exists() for name in BUNDLE_FILES)
 
 
 def run_bundle(
@@ -35,6 +39,8 @@ def run_bundle(
     """
     bundle = load_bundle(bundle_dir)
     seen = target if bundle.embodiment == target.name else registry.create(bundle.embodiment)
+    if bundle.q0 is not None:
+        seen.check_q(bundle.q0, "meta.json q0")  # before minutes of perception
     with tqdm(
         total=bundle.n_frames, desc="perception", unit="frame", leave=False, disable=None
     ) as bar:

@@ -175,8 +175,9 @@ def _mediapipe_keypoints(
 
 def is_hand_bundle(folder: Path) -> bool:
     """A plan bundle of a human hand (`meta.json` embodiment `human_hand`)."""
-    meta = Path(folder) / "meta.json"
-    return meta.is_file() and json.loads(meta.read_text()).get("embodiment") == "human_hand"
+    from tcidm_core.perception.bundle import read_meta
+
+    return read_meta(Path(folder)).get("embodiment") == "human_hand"
 
 
 def run_hand_bundle(folder: Path, embodiment: Any, stage: Path) -> tuple[Any, dict[str, Any]]:
