@@ -241,6 +241,17 @@ def test_q0_outside_the_joint_ranges_is_refused_before_perception(
     np.testing.assert_array_equal(franka.check_q(franka.home_q), franka.home_q)
 
 
+def test_t_base_tcp0_that_disagrees_with_q0_is_refused(
+    bundle_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    folder = _copy(bundle_dir, tmp_path)
+    meta = json.loads((folder / "meta.json").read_text())
+    T = np.array(meta["T_base_tcp0"])
+    T[2, 3] += 0.02  # 2 cm above where q0 puts the TCP
+    _edit_meta(folder, T_base_tcp0=T.tolist())
+    _fails(capsys, folder, tmp_path, "lies 20.0 mm / 0.0 deg from the forward kinematics of q0")
+
+
 @pytest.mark.parametrize(
     ("change", "message"),
     [

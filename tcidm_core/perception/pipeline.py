@@ -22,7 +22,7 @@ import numpy as np
 
 from tcidm_core.effector import NoEffector
 from tcidm_core.embodiment import Embodiment
-from tcidm_core.errors import JointMismatchError
+from tcidm_core.errors import BundleError, JointMismatchError
 from tcidm_core.heads.aperture import estimate_aperture
 from tcidm_core.perception.backends import apply_depth_backend, frame0_mask, point_tracker
 from tcidm_core.perception.bundle import PlanBundle
@@ -96,6 +96,23 @@ class PerceptionResult:
         }
 
 
+FK_TOLERANCE = (0.005, 3.0)
+"""How far (m, deg) a bundle's `T_base_tcp0` may lie from the forward kinematics of its `q0`."""
+
+
+def _check_consistent(T_given: np.ndarray, T_fk: np.ndarray, what: str, robot: str) -> None:
+    d_m = float(np.linalg.norm(T_given[:3, 3] - T_fk[:3, 3]))
+    cos = (np.trace(T_given[:3, :3].T @ T_fk[:3, :3]) - 1.0) / 2.0
+    d_deg = float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+    tol_m, tol_deg = FK_TOLERANCE
+    if d_m > tol_m or d_deg > tol_deg:
+        raise BundleError(
+            f"meta.json {what} lies {d_m * 1e3:.1f} mm / {d_deg:.1f} deg from the forward "
+            f"kinematics of q0 on {robot} (at most {tol_m * 1e3:g} mm / {tol_deg:g} deg): "
+            "q0 and T_base_tcp0 disagree"
+        )
+
+
 def initial_poses(bundle: PlanBundle, embodiment: Embodiment) -> dict[str, np.ndarray]:
     """Frame-0 TCP pose per tool: from `T_base_tcp0`, else forward kinematics of `q0`."""
     tools = list(embodiment.config.tools)
@@ -112,6 +129,8 @@ def initial_poses(bundle: PlanBundle, embodiment: Embodiment) -> dict[str, np.nd
         given = {tools[0]: given[""]}
     fk = embodiment.fk(bundle.q0) if bundle.q0 is not None else {}
     for tool in tools:
+        if tool in given and tool in fk:
+            _check_consistent(given[tool], fk[tool], f"T_base_tcp0[{tool!r}]", embodiment.name)
         if tool in given:
             poses[tool] = given[tool]
         elif tool in fk:
