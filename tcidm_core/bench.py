@@ -35,6 +35,7 @@ def run_bench(what: str, registry: Registry, args: argparse.Namespace) -> str:
             args.address,
             plot.with_name(plot.stem + "_randomized.png"),
             Path(args.cache) if args.cache else None,
+            tuple(args.set or ()),
         )
     if what == "perception":
         from tcidm_core.bench_perception import run
@@ -69,6 +70,7 @@ def run_bench(what: str, registry: Registry, args: argparse.Namespace) -> str:
             height,
             args.workers,
             args.address,
+            tuple(args.set or ()),
         )
     if what in ("pick-place", "gripper-head"):
         from tcidm_core.bench_pick_place import run as run_pick_place

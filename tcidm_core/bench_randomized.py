@@ -192,9 +192,11 @@ def run(
     address: str | None = None,
     plot_path: Path | None = None,
     keep: Path | None = None,
+    overrides: tuple[str, ...] = (),
 ) -> str:
     """The suite's table. Seeds: `first_seed` onwards (default: drawn from the clock, above the
-    range 0-9999 that tests and tuning use)."""
+    range 0-9999 that tests and tuning use); `overrides`: `--set` keys of the embodiment's config
+    (e.g. another aperture head's weights)."""
     from tcidm_core.parallel import map_tasks
 
     unknown = sorted(set(conditions or []) - set(CONDITIONS))
@@ -218,6 +220,7 @@ def run(
                         duration_s,
                         str(root / f"{label}_seed{seed}"),
                         clip_start_s(seed, duration_s),
+                        overrides,
                     )
                 )
         results = map_tasks(run_scene, specs, workers=workers, address=address, progress="scenes")
@@ -326,6 +329,7 @@ class PickPlaceSpec:
     width: int
     height: int
     folder: str
+    overrides: tuple[str, ...] = ()
 
 
 def pick_place_scene(spec: PickPlaceSpec) -> dict[str, Any]:
@@ -340,7 +344,7 @@ def pick_place_scene(spec: PickPlaceSpec) -> dict[str, Any]:
     from tcidm_core.render.depth_conditions import render_options_for
     from tcidm_core.render.ground_truth import FILENAME as GT_FILENAME
 
-    embodiment = load_registry().create(spec.embodiment)
+    embodiment = load_registry().create(spec.embodiment, overrides=list(spec.overrides))
     options = render_options_for(
         "affine_depth_1pct",
         seed=spec.seed,
@@ -383,15 +387,19 @@ def run_pick_place_suite(
     height: int = 480,
     workers: int | None = None,
     address: str | None = None,
+    overrides: tuple[str, ...] = (),
 ) -> str:
-    """Success of pick-and-place from video over fresh randomized scenes (one line each)."""
+    """Success of pick-and-place from video over fresh randomized scenes (one line each);
+    `overrides`: `--set` keys of the embodiment's config."""
     from tcidm_core.parallel import map_tasks
 
     if first_seed is None:
         first_seed = 10_000 + int(time.time()) % 1_000_000 * 100
     with tempfile.TemporaryDirectory() as tmp:
         specs = [
-            PickPlaceSpec(embodiment, first_seed + k, width, height, str(Path(tmp) / f"s{k}"))
+            PickPlaceSpec(
+                embodiment, first_seed + k, width, height, str(Path(tmp) / f"s{k}"), overrides
+            )
             for k in range(scenes)
         ]
         results = map_tasks(
