@@ -2,7 +2,7 @@
 
 `add_position_servos` makes such a spec a position-controlled arm the way robot controllers run
 one: gravity compensated, one position servo per joint (actuator named like the joint), and the
-keyframe `home` (DESIGN.md §7).
+keyframe `home` (docs/design.md §7).
 """
 
 from __future__ import annotations

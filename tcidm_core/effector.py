@@ -1,4 +1,4 @@
-"""Abstract effector states, one per tool and frame (DESIGN.md §1, §3)."""
+"""Abstract effector states, one per tool and frame (docs/design.md §1, §3)."""
 
 from __future__ import annotations
 

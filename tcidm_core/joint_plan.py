@@ -1,4 +1,4 @@
-"""`JointPlan`: what an embodiment plugin emits for a `ToolPlan` (DESIGN.md §3, `joint_plan.npz`).
+"""`JointPlan`: what an embodiment plugin emits for a `ToolPlan` (docs/design.md §3, `joint_plan.npz`).
 
 `q` (N x nq, radians or metres) are the arm joint positions, `ctrl` (N x nu) the actuator commands
 (arm position targets and effector commands), and per waypoint the IK residuals and a reachable flag.

@@ -1,4 +1,4 @@
-"""`ToolPlan`: the embodiment-agnostic output of perception (DESIGN.md §1, §3).
+"""`ToolPlan`: the embodiment-agnostic output of perception (docs/design.md §1, §3).
 
 For each tool seen in the plan video: a timed TCP trajectory `T_base_tcp` (N x 4 x 4, metres, base
 frame), per-frame validity and rigid-fit residual (metres), how each frame's pose was obtained
@@ -135,7 +135,7 @@ class ToolPlan:
         )
         return cls(fps=fps, times=times, tools=(track,))
 
-    # ---------------------------------------------------------------- file I/O (DESIGN.md §3)
+    # ---------------------------------------------------------------- file I/O (docs/design.md §3)
     def to_json(self) -> dict[str, Any]:
         return {
             "fps": float(self.fps),

@@ -1,4 +1,4 @@
-"""Rendered plan bundles: the files of DESIGN.md §2, exact camera and depth, relative depth,
+"""Rendered plan bundles: the files of docs/design.md §2, exact camera and depth, relative depth,
 determinism, occluder and texture variation, the `tcidm render` command.
 
 Rendering needs an offscreen GL context (`MUJOCO_GL=egl`, set by `./run test`).

@@ -5,7 +5,7 @@ The stock Franka hand is removed from example-robot-data's `panda.urdf`; the mal
 is mounted on `panda_link8` along its z axis, with its TCP `tcp` (site and URDF link) at the head
 centre. The base sits at the world origin, the workcell frame of `ur5_dual_mallets`, so a
 `ToolPlan` perceived in its video is directly a plan in the UR5 pair's world frame. Joint limits
-come from the URDF (the Franka datasheet values, see FACTS.md); servo gains and torque ratings
+come from the URDF (the Franka datasheet values); servo gains and torque ratings
 are those of the `franka_2f85` plugin.
 """
 

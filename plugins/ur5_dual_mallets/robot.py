@@ -4,7 +4,7 @@ One URDF is composed from two prefixed copies of the UR5 (`left/...`, `right/...
 `base_link` fixed in the world at its `[mount]` pose; the MJCF (`mjspec_from_urdf`) and placo use
 that same URDF, so both IK backends see the same kinematics. Each `tool0` (z out of the flange)
 carries an authored mallet (`mallet.py`); the TCP (`left/tcp`, `right/tcp`: a site in the MJCF, a
-link in the URDF) is the centre of the mallet head, with tool0's axes (DESIGN.md §7: +z points out
+link in the URDF) is the centre of the mallet head, with tool0's axes (docs/design.md §7: +z points out
 of the tool, +y is the flange's y axis).
 
 Limits (`limits`): the UR5 datasheet (Universal Robots, UR5 technical specifications): every joint

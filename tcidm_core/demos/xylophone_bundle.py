@@ -1,4 +1,4 @@
-"""A plan bundle (DESIGN.md §2) of a scripted xylophone performance, rendered in MuJoCo.
+"""A plan bundle (docs/design.md §2) of a scripted xylophone performance, rendered in MuJoCo.
 
 The embodiment's own model plays the expert `JointPlan` in the xylophone scene (`play`, real
 physics, so the bars really move); a replay observer renders camera `render` at every waypoint:

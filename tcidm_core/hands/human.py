@@ -56,7 +56,7 @@ THUMB_SPLAY = np.deg2rad(55.0)
 T_WRIST_TCP = np.array(
     [[-1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.012], [0.0, 1.0, 0.0, 0.05], [0.0, 0.0, 0.0, 1.0]]
 )
-"""Palm-centre TCP in the wrist frame (DESIGN.md section 7: +z palm normal, +y towards the
+"""Palm-centre TCP in the wrist frame (docs/design.md §7: +z palm normal, +y towards the
 fingers), for a 0.19 m hand; the robot hands' `tcp` sites follow the same convention."""
 
 HAND_LENGTH_M = (0.17, 0.205)

@@ -1,4 +1,4 @@
-"""Reading a plan bundle (DESIGN.md §2) with a specific error for each kind of bad input.
+"""Reading a plan bundle (docs/design.md §2) with a specific error for each kind of bad input.
 
 A bundle folder holds `video.mp4` (or `frames/000000.png ...`), `depth0.npy` (float32 m) or
 `depth0.png` (uint16 mm), optionally `depth/000000.npy ...` (relative depth per frame), and

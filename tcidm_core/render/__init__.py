@@ -1,7 +1,7 @@
 """Plan bundles rendered from a simulated expert: the world model's stand-in for demos and tests.
 
 `render_bundle(embodiment, out_dir, RenderOptions(seed=...))` writes `video.mp4`, `depth0.npy`,
-optional `depth/*.npy`, `meta.json` (DESIGN.md §2) and `ground_truth.npz` (benchmarks only).
+optional `depth/*.npy`, `meta.json` (docs/design.md §2) and `ground_truth.npz` (benchmarks only).
 """
 
 from tcidm_core.render.bundle import render_bundle

@@ -1,4 +1,4 @@
-"""`render_bundle`: a plan bundle (DESIGN.md §2) rendered from a simulated expert, with ground truth.
+"""`render_bundle`: a plan bundle (docs/design.md §2) rendered from a simulated expert, with ground truth.
 
 The video is the world model's stand-in: the embodiment's own MJCF executes a scripted
 pick-and-place (IK by the embodiment, physics by `tcidm_core.sim.replay`, so the cube is really
@@ -12,7 +12,7 @@ Bundle folder:
 - `depth/000000.npy ...` (with `relative_depth`) relative depth per frame (`relative_depth.py`),
   affine in depth or in disparity as meta.json's `relative_kind` says ("depth" | "disparity"),
   0 = a hole (invalid);
-- `meta.json` as DESIGN.md §2, plus `relative_kind` with relative depth: q0 is the measured arm
+- `meta.json` as docs/design.md §2, plus `relative_kind` with relative depth: q0 is the measured arm
   state at frame 0 (the plan's start: the robot settled at `plan.q[0]`), T_base_tcp0 the TCP pose there (plain 4x4 for one
   tool, an object keyed by tool name for several), effector0 the measured normalised aperture;
 - `ground_truth.npz` for benchmarks only (`ground_truth.py`).
@@ -43,7 +43,7 @@ from tcidm_core.render.visibility import open_renderer, scene_option, tool_mask
 from tcidm_core.sim.replay import replay
 
 MIN_TOOL_PX_FRAME0 = 50
-"""The tool must cover at least this many pixels of frame 0 (DESIGN.md §2: visible in frame 0)."""
+"""The tool must cover at least this many pixels of frame 0 (docs/design.md §2: visible in frame 0)."""
 
 
 class _FrameRecorder:

@@ -3,7 +3,7 @@
 Frames: the base of every `T_base_tcp` is the URDF root (`world`, coincident with `base_link`; the
 UR controller's `base` frame is turned 180 deg about z from it). The flange is `tool0` (z out of the
 flange). The TCP (`tcp` site in MJCF, `tcp` link in the URDF) is `TOOL_LENGTH_M` along tool0 z with
-tool0's axes: +z is the approach axis, +y is the flange's y axis (DESIGN.md §7).
+tool0's axes: +z is the approach axis, +y is the flange's y axis (docs/design.md §7).
 
 Limits: `Embodiment.limits` reads them from the URDF. ur3_robot.urdf carries the UR10's `<limit>`s
 (identical to ur10_robot.urdf): velocity 2.16, 2.16, 3.15, 3.2, 3.2, 3.2 rad/s (124, 124, 180,

@@ -29,7 +29,7 @@ HAMER_REPO = "https://github.com/geopavlakos/hamer"
 MANO_TO_OPENPOSE = np.array(
     [0, 13, 14, 15, 16, 1, 2, 3, 17, 4, 5, 6, 18, 10, 11, 12, 19, 7, 8, 9, 20]
 )
-"""OpenPose keypoint i is MANO joint MANO_TO_OPENPOSE[i] (FACTS.md)."""
+"""OpenPose keypoint i is MANO joint MANO_TO_OPENPOSE[i] (the published joint orders of both)."""
 JOINT_ORDERS = ("openpose", "mano")
 
 

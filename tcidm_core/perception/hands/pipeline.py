@@ -4,7 +4,7 @@ The wrist trajectory comes from the hand-region tracker (`hand_track`); the 21 k
 frame from MediaPipe (the optional `hand` extra) or, for rendered bundles, from their
 `ground_truth.npz` (reported as such). The frame-0 palm pose is `meta.json`'s `T_base_tcp0.hand`
 when given, else the frame-0 landmark pixels (MediaPipe's, or the ground truth's projection)
-lifted with the metric depth (DESIGN.md section 2: a human-hand video has no proprioception, and
+lifted with the metric depth (docs/design.md §2: a human-hand video has no proprioception, and
 the rendered bundles carry none).
 """
 
