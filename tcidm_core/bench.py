@@ -80,8 +80,10 @@ def run_bench(what: str, registry: Registry, args: argparse.Namespace) -> str:
         overrides = [*(args.set or []), "effector.source=geometric"]
         embodiment = registry.create(args.embodiment, overrides=overrides)
         cache = Path(args.cache or "tcidm_out/bench_scenes")
+        from tcidm_core.bench_randomized import fresh_first_seed
+
         randomized = args.suite == "randomized"  # gripper-head only: pick-place returned above
-        first = 10_000 + int(time.time()) % 1_000_000 * 100 if randomized else 1000
+        first = fresh_first_seed() if randomized else 1000
         return run_pick_place(
             embodiment,
             args.scenes or 10,

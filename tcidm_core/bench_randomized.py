@@ -66,6 +66,12 @@ class SceneSpec:
     overrides: tuple[str, ...] = ()
 
 
+def fresh_first_seed() -> int:
+    """A first seed drawn from the clock, above the range 0-9999 that tests and training use
+    (100 seeds apart per second, so that runs started a second apart do not share scenes)."""
+    return 10_000 + int(time.time()) % 1_000_000 * 100
+
+
 def clip_start_s(seed: int, duration_s: float | None) -> float:
     """Where a scene's clip starts (s): anywhere in the first 5 s of the expert's plan (the
     approach, the grasp, the carry), drawn from the seed; 0 for whole plans."""
@@ -204,7 +210,7 @@ def run(
         raise TcidmError(f"unknown condition(s) {unknown}; valid: {list(CONDITIONS)}")
     names = [c for c in CONDITIONS if not conditions or c in conditions]
     if first_seed is None:
-        first_seed = 10_000 + int(time.time()) % 1_000_000 * 100
+        first_seed = fresh_first_seed()
     with tempfile.TemporaryDirectory() as tmp:
         root = keep or Path(tmp)
         specs = []
@@ -394,7 +400,7 @@ def run_pick_place_suite(
     from tcidm_core.parallel import map_tasks
 
     if first_seed is None:
-        first_seed = 10_000 + int(time.time()) % 1_000_000 * 100
+        first_seed = fresh_first_seed()
     with tempfile.TemporaryDirectory() as tmp:
         specs = [
             PickPlaceSpec(

@@ -24,6 +24,7 @@ from tcidm_core.effector import NoEffector
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.errors import BundleError, JointMismatchError
 from tcidm_core.heads.aperture import estimate_aperture
+from tcidm_core.ik.base import pose_errors
 from tcidm_core.perception.backends import apply_depth_backend, frame0_mask, point_tracker
 from tcidm_core.perception.bundle import PlanBundle
 from tcidm_core.perception.depth.alignment import (
@@ -101,9 +102,8 @@ FK_TOLERANCE = (0.005, 3.0)
 
 
 def _check_consistent(T_given: np.ndarray, T_fk: np.ndarray, what: str, robot: str) -> None:
-    d_m = float(np.linalg.norm(T_given[:3, 3] - T_fk[:3, 3]))
-    cos = (np.trace(T_given[:3, :3].T @ T_fk[:3, :3]) - 1.0) / 2.0
-    d_deg = float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+    d_m, d_rad = pose_errors(T_given, T_fk)
+    d_deg = float(np.degrees(d_rad))
     tol_m, tol_deg = FK_TOLERANCE
     if d_m > tol_m or d_deg > tol_deg:
         raise BundleError(
