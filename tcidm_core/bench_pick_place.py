@@ -5,8 +5,10 @@ video (relative depth with 0.5 % flicker), or with `scene="randomized"` from the
 (`tcidm render --scene randomized`, relative depth with 1 % correlated error; seeds outside the
 head's training seeds 5000-5039), its TCP trajectory perceived once, and the aperture
 read by each head side by side on that same trajectory: the learned head, the geometric head
-(articulated tool-model fit), the two fused, and the ground truth. `pick-place` then executes each in MuJoCo and
-counts successes (cube lifted, placed within 2 cm); `gripper-head` only scores the apertures.
+(articulated tool-model fit), the two fused, and the ground truth. Each head's transitions are
+timed by the tool's rests (`heads.timing`, the configured `rest_align_s`); `fused untimed` is
+the fused head with its own timing. `pick-place` then executes each in MuJoCo and counts
+successes (cube lifted, placed within 2 cm); `gripper-head` only scores the apertures.
 """
 
 from __future__ import annotations
@@ -26,9 +28,10 @@ from tcidm_core.errors import ConfigError
 from tcidm_core.heads.aperture import load_gripper_head, median5
 from tcidm_core.heads.fusion import closing_axis_visibility, fuse_apertures
 from tcidm_core.heads.metrics import ApertureScore, score_aperture
+from tcidm_core.heads.timing import align_to_rest
 from tcidm_core.tool_plan import ToolPlan
 
-HEADS = ("learned", "geometric", "fused", "ground truth")
+HEADS = ("learned", "geometric", "fused", "fused untimed", "ground truth")
 FIRST_SEED = 1000
 """Held-out scenes start here: the shipped head trained on seeds 100-119 and 200-219 (demo
 scenes) and 5000-5039 (randomized scenes)."""
@@ -110,16 +113,24 @@ def perceive_scene(
     raw = learned.predict(bundle.frames, bundle.camera, track.T_base_tcp)
     fps = bundle.n_frames / (time.perf_counter() - start)
     assert isinstance(track.effector, GripperState)
-    geometric = track.effector.aperture  # the embodiment is configured with source = geometric
+    # The embodiment is configured with source = geometric: its aperture before the timing.
+    timing = result.effector_heads[track.name].get("timing", {})
+    geometric = np.asarray(timing.get("aperture_before", track.effector.aperture))
     visibility = closing_axis_visibility(bundle.camera, track.T_base_tcp)
     fused = fuse_apertures(median5(raw), geometric, visibility)
+    lag_s = embodiment.config.gripper_head.rest_align_s
+
+    def timed(aperture: np.ndarray) -> np.ndarray:
+        return align_to_rest(aperture, track.T_base_tcp, bundle.fps, lag_s)[0]
+
     return Scene(
         seed,
         result.plan,
         {
-            "learned": median5(raw),
-            "geometric": geometric,
-            "fused": fused,
+            "learned": timed(median5(raw)),
+            "geometric": timed(geometric),
+            "fused": timed(fused),
+            "fused untimed": fused,
             "ground truth": gt.aperture,
         },
         gt.aperture,
@@ -222,9 +233,9 @@ def run(
         "held for 3 frames; frames/s: learned head (crop + HOG + its MLPs), batched, this CPU"
     )
     lines += ["", "event errors per scene (frames, in the truth's order; -: missed; +N: spurious)"]
-    lines.append(" seed | " + " | ".join(f"{h:<12s}" for h in HEADS[:3]))
+    lines.append(" seed | " + " | ".join(f"{h:<12s}" for h in HEADS[:4]))
     for k in range(scenes):
-        cells = [_event_cell(scores[h][k]) for h in HEADS[:3]]
+        cells = [_event_cell(scores[h][k]) for h in HEADS[:4]]
         lines.append(f"{first_seed + k:>5d} | " + " | ".join(f"{c:<12s}" for c in cells))
     return "\n".join(lines)
 

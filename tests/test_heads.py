@@ -240,6 +240,10 @@ def test_config_switches_the_effector_head_as_report_json_shows(
         ),
         ("effector.encoder=clip", r"\[effector\]\.encoder: 'clip' is not valid; valid: \['hog'"),
         ("effector.weights=3", r"\[effector\]\.weights: expected a path string"),
+        (
+            "effector.rest_align_s=-1",
+            r"\[effector\]\.rest_align_s: expected seconds in \[0, 5\] \(0 = off\), got -1",
+        ),
     ],
 )
 def test_bad_effector_config_names_the_key_and_lists_valid_values(

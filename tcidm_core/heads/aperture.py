@@ -22,6 +22,7 @@ from tcidm_core.effector import GripperState
 from tcidm_core.errors import ConfigError, MissingFileError
 from tcidm_core.heads.config import GripperHeadConfig
 from tcidm_core.heads.fusion import closing_axis_visibility, fuse_apertures
+from tcidm_core.heads.timing import align_to_rest
 
 if TYPE_CHECKING:
     from tcidm_core.embodiment import Embodiment
@@ -123,5 +124,33 @@ def estimate_aperture(
             f"tool {tool!r}: the geometric head needs depth at every frame; aperture held "
             "from frame 0 (use source = 'learned')"
         )
+    if config.source != "scripted" and config.rest_align_s > 0.0:
+        state, info["timing"], timing_warnings = _timed(
+            state, T_base_tcp, bundle.fps, config, stroke
+        )
+        warnings += [f"tool {tool!r}: {w}" for w in timing_warnings]
     info["ms_per_frame"] = 1e3 * (time.perf_counter() - start) / max(n, 1)
     return state, info, warnings
+
+
+def _timed(
+    state: GripperState,
+    T_base_tcp: np.ndarray,
+    fps: float,
+    config: GripperHeadConfig,
+    stroke_m: float,
+) -> tuple[GripperState, dict[str, Any], list[str]]:
+    """`state` with its late transitions moved into the tool's rests (`heads.timing`), what
+    moved (frames) and the head's own aperture before, for `report.json`."""
+    before = np.asarray(state.aperture, dtype=np.float64)
+    aligned, moves = align_to_rest(before, T_base_tcp, fps, config.rest_align_s)
+    info = {
+        "moved": [{"from_frame": a, "to_frame": b} for a, b in moves],
+        "aperture_before": [round(float(v), 4) for v in before],
+    }
+    warnings = [
+        f"grip change read at frame {a} while the tool moved; moved to frame {b}, in the rest "
+        "before it"
+        for a, b in moves
+    ]
+    return GripperState.from_metres(aligned * stroke_m, stroke_m), info, warnings

@@ -6,6 +6,8 @@ head = "gripper"
 source = "learned"   # learned | geometric | fused | scripted (the bundle's ground truth, tests only)
 encoder = "hog"      # hog (embedded) | dinov3 (needs checkpoint = "path/to/dinov3")
 weights = ""         # "" = the weights the plugin ships; else a .safetensors path
+rest_align_s = 1.0   # move a transition read up to this long after a rest of the tool into
+                     # that rest (`tcidm_core.heads.timing`); 0 = the heads' own timing
 ```
 Relative paths are taken from the current directory. Other keys of the table belong to the
 plugin (e.g. the 2F-85's `command`).
@@ -28,6 +30,7 @@ class GripperHeadConfig:
     encoder: str = "hog"
     weights: str = ""
     checkpoint: str = ""
+    rest_align_s: float = 1.0
 
     @classmethod
     def from_table(cls, table: dict[str, Any]) -> GripperHeadConfig:
@@ -44,10 +47,17 @@ class GripperHeadConfig:
             if not isinstance(value, str):
                 raise ConfigError(f"[effector].{key}: expected a path string, got {value!r}")
             values[key] = value
-        return cls(**values)
+        lag = table.get("rest_align_s", 1.0)
+        if isinstance(lag, bool) or not isinstance(lag, int | float) or not 0.0 <= lag <= 5.0:
+            raise ConfigError(
+                f"[effector].rest_align_s: expected seconds in [0, 5] (0 = off), got {lag!r}"
+            )
+        return cls(**values, rest_align_s=float(lag))
 
-    def describe(self) -> dict[str, str]:
-        out = {"source": self.source}
+    def describe(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"source": self.source}
         if self.source in ("learned", "fused"):
             out["encoder"] = self.encoder
+        if self.source != "scripted":
+            out["rest_align_s"] = self.rest_align_s
         return out

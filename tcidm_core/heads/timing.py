@@ -1,0 +1,120 @@
+"""Grip timing from the tool's motion: a gripper opens and closes while the tool is at rest.
+
+Both aperture heads read a change of the opening late more often than early: the learned head
+holds its last reading while the fingers close around an object (the crop looks alike open and
+closed), and the tool-model fit follows the opening only as fast as its prior lets it. A close
+read 0.7 s late on a real arm happens during the lift, after the object was left behind.
+
+The TCP trajectory carries the timing the heads miss: a scripted or teleoperated grasp waits at
+the object while the fingers move, then lifts. So a transition of the aperture that is read
+while the tool moves, less than `max_lag_s` after a rest (an interval of at least `MIN_REST_S`
+with the TCP slower than `REST_SPEED_M_S` and `REST_RATE_RAD_S`), is moved earlier so that it
+completes `MARGIN_S` before that rest ended. Transitions read at rest, or with no rest before
+them, stay where they are. The levels are kept: frames of the old level are dropped before the
+transition and frames of the new one repeated after it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tcidm_core.heads.fusion import smooth
+from tcidm_core.heads.metrics import MIN_EVENT_RANGE, events
+
+REST_SPEED_M_S = 0.02
+"""TCP speed (m/s, smoothed over `SMOOTH_S`) below which the tool is at rest."""
+REST_RATE_RAD_S = 0.15
+"""TCP angular speed (rad/s) below which the tool is at rest."""
+SMOOTH_S = 0.1
+"""Gaussian sigma (s) of the position / rotation smoothing before differentiating."""
+MIN_REST_S = 0.25
+"""Shortest rest (s) that can hold a grip change."""
+MARGIN_S = 0.25
+"""How long (s) before the end of the rest a moved transition crosses the mid-level."""
+LEAD_S = 0.4
+"""How long (s) before its mid-level crossing a transition is taken to start."""
+BLIP_S = 1.0
+"""A grip change that reverts within this long (s) while the tool moves throughout is a misread."""
+
+
+def rest_mask(T_base_tcp: np.ndarray, fps: float) -> np.ndarray:
+    """(N,) bool: frames where the TCP (N, 4, 4; metres) is at rest."""
+    T = np.asarray(T_base_tcp, dtype=np.float64)
+    n = T.shape[0]
+    if n < 3:
+        return np.ones(n, dtype=bool)
+    sigma = max(SMOOTH_S * fps, 1.0)
+    p = np.stack([smooth(T[:, i, 3], sigma) for i in range(3)], axis=1)
+    speed = np.linalg.norm(np.gradient(p, axis=0), axis=1) * fps
+    # Angle between consecutive rotations (trace formula), then smoothed like the positions.
+    R = T[:, :3, :3]
+    cos = (np.einsum("nij,nij->n", R[1:], R[:-1]) - 1.0) / 2.0
+    step = np.arccos(np.clip(cos, -1.0, 1.0))
+    rate = smooth(np.concatenate([step[:1], step]), sigma) * fps
+    return np.asarray((speed < REST_SPEED_M_S) & (rate < REST_RATE_RAD_S))
+
+
+def _rests(mask: np.ndarray, min_frames: int) -> list[tuple[int, int]]:
+    """[start, end) frame intervals of `mask` at least `min_frames` long."""
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
+    return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2]) if b - a >= min_frames]
+
+
+def remove_blips(
+    aperture: np.ndarray, rest: np.ndarray, threshold: float, blip_frames: int
+) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """(aperture without blips, [(start, end) frames] removed): a change of the grip state
+    (across `threshold`) that reverts within `blip_frames` while the tool never rests is a misread
+    of a moving tool (a carried object seen between the fingers); its frames take the level
+    before it."""
+    a = np.asarray(aperture, dtype=np.float64).copy()
+    removed: list[tuple[int, int]] = []
+    found = events(a, threshold)
+    for first, second in zip(found, found[1:]):
+        start, end = first.frame, second.frame
+        if end - start > blip_frames or rest[start:end].any():
+            continue
+        if removed and start < removed[-1][1]:
+            continue
+        level = a[max(start - 3, 0) : start].mean() if start > 0 else a[end]
+        a[start:end] = level
+        removed.append((start, end))
+    return a, removed
+
+
+def align_to_rest(
+    aperture: np.ndarray, T_base_tcp: np.ndarray, fps: float, max_lag_s: float
+) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """(aperture with late transitions moved, [(from frame, to frame)] per move) for a
+    normalised `aperture` (N,) along `T_base_tcp` (N, 4, 4) sampled at `fps` (Hz)."""
+    a = np.asarray(aperture, dtype=np.float64).copy()
+    if max_lag_s <= 0.0 or a.size < 3:
+        return a, []
+    lo, hi = np.percentile(a, [5.0, 95.0])
+    if hi - lo < MIN_EVENT_RANGE:
+        return a, []
+    threshold = 0.5 * (lo + hi)
+    rest = rest_mask(T_base_tcp, fps)
+    a, _ = remove_blips(a, rest, threshold, int(round(BLIP_S * fps)))
+    rests = _rests(rest, max(int(round(MIN_REST_S * fps)), 2))
+    margin = int(round(MARGIN_S * fps))
+    lead = int(round(LEAD_S * fps))
+    moves: list[tuple[int, int]] = []
+    floor = 0  # a move never reaches back past the previous transition
+    for event in events(a, threshold):
+        c = event.frame
+        before = [(s, e) for s, e in rests if e <= c and c - e <= max_lag_s * fps]
+        if rest[c] or not before:
+            floor = c
+            continue
+        start, end = before[-1]
+        target = max(end - margin, start + lead, floor + lead)
+        shift = c - target
+        if shift <= 0:
+            floor = c
+            continue
+        window = np.arange(max(target - lead, 0), c + 1)
+        a[window] = a[np.minimum(window + shift, a.size - 1)]
+        moves.append((c, target))
+        floor = target
+    return a, moves

@@ -1,0 +1,110 @@
+"""Grip timing from the tool's rests: a late close is moved into the rest before it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tcidm_core.demos.pick_place import PickPlaceTask, pick_place_plan, run_pick_place
+from tcidm_core.heads.metrics import events
+from tcidm_core.heads.timing import MARGIN_S, align_to_rest, rest_mask
+from tcidm_core.registry import load_registry
+from tcidm_core.tool_plan import ToolPlan
+
+
+@pytest.fixture(scope="module")
+def scripted() -> tuple[ToolPlan, float]:
+    franka = load_registry().create("franka_2f85")
+    return pick_place_plan(franka, PickPlaceTask()), 0.775
+
+
+def _late(aperture: np.ndarray, frames: int) -> np.ndarray:
+    """The aperture read `frames` late (the first value repeated at the start)."""
+    return np.concatenate([np.full(frames, aperture[0]), aperture[:-frames]])
+
+
+def test_rests_are_where_the_scripted_tool_waits(scripted: tuple[ToolPlan, float]) -> None:
+    plan, _ = scripted
+    tool = plan.tools[0]
+    rest = rest_mask(tool.T_base_tcp, plan.fps)
+    t = plan.times
+    # The scripted grasp waits at the cube from 3.2 s to 4.2 s, then lifts until 5.4 s.
+    assert rest[(t > 3.35) & (t < 4.05)].all()
+    assert not rest[(t > 4.5) & (t < 5.1)].any()
+
+
+@pytest.mark.parametrize("late_s", [0.4, 0.8])
+def test_late_close_and_open_are_moved_into_the_rests_before_them(
+    scripted: tuple[ToolPlan, float], late_s: float
+) -> None:
+    plan, threshold = scripted
+    tool = plan.tools[0]
+    truth = tool.effector.aperture
+    late = _late(truth, int(round(late_s * plan.fps)))
+    aligned, moves = align_to_rest(late, tool.T_base_tcp, plan.fps, max_lag_s=1.0)
+    rest = rest_mask(tool.T_base_tcp, plan.fps)
+    true_events = events(truth, threshold)
+    moved_events = events(aligned, threshold)
+    assert [e.kind for e in moved_events] == [e.kind for e in true_events]
+    for true, moved in zip(true_events, moved_events, strict=True):
+        assert rest[moved.frame], f"{moved} is not at rest"
+        assert moved.frame <= true.frame + late_s * plan.fps  # never later than the late read
+    for _, to in moves:  # a moved transition completes MARGIN_S before the tool moves again
+        assert np.argmin(rest[to:]) >= MARGIN_S * plan.fps - 1
+    # Only the transitions read while moving were moved; the levels are kept.
+    assert 1 <= len(moves) <= len(true_events)
+    assert aligned.min() == pytest.approx(late.min()) and aligned.max() == pytest.approx(late.max())
+
+
+def test_transitions_at_rest_or_far_from_a_rest_stay_where_they_are(
+    scripted: tuple[ToolPlan, float],
+) -> None:
+    plan, _ = scripted
+    tool = plan.tools[0]
+    truth = tool.effector.aperture
+    same, moves = align_to_rest(truth, tool.T_base_tcp, plan.fps, max_lag_s=1.0)
+    assert moves == [] and np.array_equal(same, truth)
+    # 1.6 s late: past the 1 s window behind the grasp's rest, so the close stays late.
+    late = _late(truth, int(1.6 * plan.fps))
+    kept, _ = align_to_rest(late, tool.T_base_tcp, plan.fps, max_lag_s=1.0)
+    assert events(kept, 0.775)[0] == events(late, 0.775)[0]
+    off, moves = align_to_rest(late, tool.T_base_tcp, plan.fps, max_lag_s=0.0)
+    assert moves == [] and np.array_equal(off, late)
+
+
+def test_a_late_close_drops_the_cube_in_sim_and_the_moved_one_places_it(
+    scripted: tuple[ToolPlan, float],
+) -> None:
+    franka = load_registry().create("franka_2f85")
+    plan, _ = scripted
+    tool = plan.tools[0]
+    stroke = float(franka.gripper_stroke_m("gripper") or 0.0)
+    late = _late(tool.effector.aperture, int(0.8 * plan.fps))  # 24 frames; 18 still grips
+    aligned, _ = align_to_rest(late, tool.T_base_tcp, plan.fps, max_lag_s=1.0)
+
+    def run(aperture: np.ndarray) -> bool:
+        from tcidm_core.bench_pick_place import with_aperture
+
+        return run_pick_place(franka, plan=with_aperture(plan, aperture, stroke)).success
+
+    assert not run(late)
+    assert run(aligned)
+
+
+def test_a_short_misread_while_carrying_is_removed_and_a_change_at_rest_is_kept(
+    scripted: tuple[ToolPlan, float],
+) -> None:
+    plan, threshold = scripted
+    tool = plan.tools[0]
+    truth = tool.effector.aperture
+    t = plan.times
+    carried = (t > 5.6) & (t < 6.2)  # 0.6 s read open while the cube is carried
+    blip = np.where(carried, 1.0, truth)
+    cleaned, _ = align_to_rest(blip, tool.T_base_tcp, plan.fps, max_lag_s=1.0)
+    assert [e.kind for e in events(cleaned, threshold)] == ["close", "open"]
+    assert np.allclose(cleaned[carried], truth[carried], atol=0.02)
+    # A change that reaches into a rest (closed 3.0-3.3 s; the grasp rests from 3.2 s) is kept.
+    at_rest = (t > 3.0) & (t < 3.3)
+    early = np.where(at_rest, 0.0, truth)
+    kept, _ = align_to_rest(early, tool.T_base_tcp, plan.fps, max_lag_s=1.0)
+    assert len(events(kept, threshold)) == len(events(early, threshold))
