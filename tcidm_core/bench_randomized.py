@@ -342,6 +342,7 @@ def pick_place_scene(spec: PickPlaceSpec) -> dict[str, Any]:
     """Render a randomized scene's whole plan with 1 % correlated relative depth, perceive it
     (the configured aperture head), solve IK and execute beside the cube in MuJoCo; success is
     the cube lifted and placed within 2 cm, from the video alone."""
+    from tcidm_core.bench_pick_place import with_aperture
     from tcidm_core.demos.pick_place import run_pick_place
     from tcidm_core.perception.bundle import load_bundle
     from tcidm_core.perception.pipeline import perceive
@@ -367,16 +368,24 @@ def pick_place_scene(spec: PickPlaceSpec) -> dict[str, Any]:
     result = perceive(bundle, embodiment)
     dp, dr = pose_errors(result.plan.tools[0].T_base_tcp, truth.T_base_tcp)
     assert bundle.q0 is not None
-    outcome = run_pick_place(
-        embodiment,
-        variation.task,
-        plan=result.plan,
-        q0=bundle.q0,
-        obstacles=variation.distractors,
-    )
+
+    def execute(plan: Any) -> Any:
+        return run_pick_place(
+            embodiment, variation.task, plan=plan, q0=bundle.q0, obstacles=variation.distractors
+        )
+
+    outcome = execute(result.plan)
+    # The same perceived TCP with the aperture heads' own timing, and with the true aperture.
+    track = result.plan.tools[0]
+    stroke = float(embodiment.gripper_stroke_m(track.name) or 0.0)
+    before = result.effector_heads[track.name].get("timing", {}).get("aperture_before")
+    untimed = execute(with_aperture(result.plan, np.asarray(before), stroke)) if before else outcome
+    true_aperture = execute(with_aperture(result.plan, truth.aperture, stroke))
     return {
         "seed": spec.seed,
         "success": bool(outcome.success),
+        "success_untimed": bool(untimed.success),
+        "success_true_aperture": bool(true_aperture.success),
         "final_error_cm": float(outcome.final_error_m * 100),
         "pos_mean": float(dp.mean()),
         "rot_mean": float(dr.mean()),
@@ -414,18 +423,26 @@ def run_pick_place_suite(
     lines = [
         f"randomized pick-and-place from video: {embodiment}, {scenes} fresh scenes from seed "
         f"{first_seed}, {width}x{height}, relative depth with 1 % correlated error",
-        f"{'seed':>10} {'result':>7} {'placed cm':>9} {'TCP cm':>7} {'deg':>6} {'ms/fr':>6}",
+        f"{'seed':>10} {'result':>7} {'placed cm':>9} {'TCP cm':>7} {'deg':>6} {'ms/fr':>6} "
+        f"{'untimed':>8} {'true ap.':>8}",
     ]
-    ok = 0
+    ok = untimed = true_ap = 0
     for spec, res in zip(specs, results, strict=True):
         if not res.ok or res.value is None:
             lines.append(f"{spec.seed:>10} {'ERROR':>7} {res.error}")
             continue
         r = res.value
         ok += r["success"]
+        untimed += r["success_untimed"]
+        true_ap += r["success_true_aperture"]
         lines.append(
             f"{r['seed']:>10} {'ok' if r['success'] else 'FAIL':>7} {r['final_error_cm']:9.1f} "
-            f"{r['pos_mean']:7.2f} {r['rot_mean']:6.2f} {r['ms']:6.0f}"
+            f"{r['pos_mean']:7.2f} {r['rot_mean']:6.2f} {r['ms']:6.0f} "
+            f"{'ok' if r['success_untimed'] else 'FAIL':>8} "
+            f"{'ok' if r['success_true_aperture'] else 'FAIL':>8}"
         )
-    lines.append(f"success: {ok}/{scenes}")
+    lines.append(
+        f"success: {ok}/{scenes}; with the heads' own grip timing (rest_align_s = 0): "
+        f"{untimed}/{scenes}; with the true aperture on the perceived TCP: {true_ap}/{scenes}"
+    )
     return "\n".join(lines)
