@@ -115,6 +115,7 @@ def run_bench(what: str, registry: Registry, args: argparse.Namespace) -> str:
             args.methods,
             args.workers or 1,
             Path(args.out or "tcidm_out/bench_metaworld"),
+            args.address,
         )
     if what == "retarget":
         from tcidm_core.hands.bench import run as bench_retarget

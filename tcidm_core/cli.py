@@ -559,7 +559,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--hand", action="append", help="retarget: hand plugin(s) (default: all)")
     p.add_argument("--episodes", type=int, default=12, help="parallel: episodes per mode")
     p.add_argument(
-        "--address", help="parallel, randomized suites: join this Ray cluster (default: local)"
+        "--address",
+        help="parallel, metaworld, randomized suites: join this Ray cluster (default: local)",
     )
     p.add_argument("--repeats", type=int, default=2, help="parallel: timed runs per worker count")
     p.add_argument("--poses", type=int, default=500, help="retarget: held-out poses")

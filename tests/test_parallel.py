@@ -215,3 +215,34 @@ def test_batch_rejects_a_folder_without_bundles(
         ]
     )
     assert code == 2 and "neither a plan bundle" in capsys.readouterr().err
+
+
+@needs_ray
+def test_meta_world_episodes_on_ray_equal_the_serial_run(local_ray: None, tmp_path: Path) -> None:
+    from tcidm_core.metaworld import INSTALL, available
+
+    if not available():
+        pytest.skip(f"metaworld is not installed; install it with: {INSTALL}")
+    from tcidm_core.metaworld.bench import EpisodeSpec, run_episodes
+
+    def specs(folder: str) -> list[EpisodeSpec]:
+        return [
+            EpisodeSpec(
+                "reach-v3",
+                seed,
+                "corner",
+                "f0",
+                str(tmp_path / folder / str(seed)),
+                ("expert", "oracle"),
+                64,
+                64,
+            )
+            for seed in (0, 1)
+        ]
+
+    serial = run_episodes(specs("serial"), workers=1)
+    on_ray = run_episodes(specs("ray"), workers=2)
+    keys = ("task", "seed", "expert", "expert_step", "oracle", "oracle_step", "oracle_track_mm")
+    assert all("error" not in row for row in serial + on_ray)
+    assert [[r[k] for k in keys] for r in on_ray] == [[r[k] for k in keys] for r in serial]
+    assert all(r["oracle"] for r in serial)

@@ -8,7 +8,8 @@ filmed (`film.py`); then, each in a fresh environment of the same seed, through 
 - `paper`: the paper-faithful perception variant (`solver = "topk"`) on the same bundle.
 Each perceived plan's TCP error against the truth is reported (mean over frames, cm / deg).
 Episodes are independent: `run_episode(spec)` is a picklable top-level function over
-`EpisodeSpec`s, run serially or in a process pool (`--workers`).
+`EpisodeSpec`s, run in this process (`--workers 1`, the default) or as Ray tasks
+(`tcidm_core.parallel`: a local Ray of `--workers` CPUs, or a cluster with `--address`).
 """
 
 from __future__ import annotations
@@ -17,7 +18,6 @@ import dataclasses
 import json
 import time
 import traceback
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -165,17 +165,32 @@ def episode_specs(
     ]
 
 
-def run_episodes(specs: list[EpisodeSpec], workers: int = 1) -> list[dict[str, Any]]:
-    """`run_episode` over `specs`, in order; `workers` > 1: a process pool."""
-    from tqdm import tqdm
+def run_episodes(
+    specs: list[EpisodeSpec], workers: int = 1, address: str | None = None
+) -> list[dict[str, Any]]:
+    """`run_episode` over `specs`, in order: in this process for `workers` <= 1 without an
+    `address`, else one Ray task each; a crashed worker is recorded in the episode's `error`."""
+    from tcidm_core.parallel import map_tasks
 
-    if workers <= 1:
-        return [run_episode(s) for s in tqdm(specs, desc="episodes", disable=None)]
-    import multiprocessing
-
-    ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        return list(tqdm(pool.map(run_episode, specs), total=len(specs), desc="episodes"))
+    labels = [f"{s.task} seed {s.seed} {s.camera}" for s in specs]
+    results = map_tasks(
+        run_episode,
+        specs,
+        labels=labels,
+        workers=max(workers, 1),
+        address=address,
+        progress="episodes",
+        serial=workers <= 1 and address is None,
+    )
+    rows = []
+    for spec, res in zip(specs, results, strict=True):
+        if res.ok and res.value is not None:
+            rows.append(res.value)
+            continue
+        row: dict[str, Any] = {**dataclasses.asdict(spec), "level": difficulty(spec.task)}
+        row["error"] = f"{res.error.type}: {res.error.message}" if res.error else "no result"
+        rows.append(row)
+    return rows
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -269,6 +284,7 @@ def run(
     methods: str,
     workers: int,
     out: Path,
+    address: str | None = None,
 ) -> str:
     """The benchmark: episodes, then `results.json`, `table.md` and `success.png` in `out`."""
     method_list = tuple(m.strip() for m in methods.split(",") if m.strip())
@@ -282,12 +298,13 @@ def run(
     )
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    rows = run_episodes(specs, workers)
+    rows = run_episodes(specs, workers, address)
     wall = time.perf_counter() - start
     (out / "results.json").write_text(json.dumps(rows, indent=2, default=str) + "\n")
     header = (
         f"Meta-World bench: tasks {tasks}, seeds {seeds}, cameras {cameras}, depth {depth}, "
-        f"{len(specs)} episodes in {wall:.0f} s ({workers} worker(s))\n"
+        f"{len(specs)} episodes in {wall:.0f} s "
+        f"({address or (f'{workers} Ray worker(s)' if workers > 1 else 'serial')})\n"
     )
     table = header + "\n" + format_table(rows, method_list)
     (out / "table.md").write_text(table + "\n")
