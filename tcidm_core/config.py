@@ -1,4 +1,4 @@
-"""Embodiment configs (`embodiments/*.toml`): declarative choices validated with specific errors.
+"""Embodiment configs (each plugin's `<name>.toml`, package data): declarative choices validated with specific errors.
 
 Tables: `[embodiment]` (name, plugin-specific keys), `[tools]` (ToolPlan tool -> arm), `[ik]`
 (`IKSettings`), `[effector]` (head and its options), `[sim]`, and plugin-specific tables such as

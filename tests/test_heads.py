@@ -221,7 +221,7 @@ def test_config_switches_the_effector_head_as_report_json_shows(
     assert default["source"] == "fused" and default["encoder"] == "hog"
     by_set = _run(grasp_clip, tmp_path / "set", "--set", "effector.source=geometric")
     assert by_set["gripper"]["source"] == "geometric"
-    config = Path("embodiments/franka_2f85.toml").read_text()
+    config = load_registry().embodiment("franka_2f85").config_path.read_text()
     scripted = tmp_path / "scripted.toml"
     scripted.write_text(config.replace('source = "fused"', 'source = "scripted"'))
     by_file = _run(grasp_clip, tmp_path / "file", "--config", str(scripted))

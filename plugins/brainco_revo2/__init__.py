@@ -7,19 +7,18 @@ index, middle, ring, pinky.
 from __future__ import annotations
 
 from collections.abc import Callable
-from pathlib import Path
 
 from tcidm_core.hands.robot_hand import RobotHandSpec
 from tcidm_core.hookspecs import hookimpl
 from tcidm_core.registry import EmbodimentEntry
+from tcidm_core.resources import package_file, package_path
 from tcidm_plugins.dexhand import hand_entry
 
-ROOT = Path(__file__).resolve().parents[2]
-CONFIG_PATH = ROOT / "embodiments" / "brainco_revo2.toml"
-WEIGHTS_PATH = Path(__file__).resolve().parent / "retargeter.safetensors"
+CONFIG_PATH = package_file(__name__, "brainco_revo2.toml")
+WEIGHTS_PATH = package_path(__name__, "retargeter.safetensors")
 HAND = RobotHandSpec(
     name="brainco_revo2",
-    mjcf_path=ROOT / "robots" / "brainco_revo2" / "brainco_revo2.xml",
+    mjcf_path=package_file(__name__, "brainco_revo2.xml"),
     actuators=("thumb_flex", "thumb_rotation", "index", "middle", "ring", "pinky"),
     tip_sites=("thumb_tip", "index_tip", "middle_tip", "ring_tip", "pinky_tip"),
     root_bodies=(

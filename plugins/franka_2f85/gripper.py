@@ -1,6 +1,6 @@
 """Robotiq 2F-85 gripper model: file path, names and the aperture <-> ctrl map.
 
-The MJCF (`robots/robotiq_2f85/robotiq_2f85.xml`) has one actuator, `fingers`, a position servo on
+The MJCF (`robotiq_2f85.xml`, package data of this plugin) has one actuator, `fingers`, a position servo on
 the left driver (outer knuckle) joint. Its ctrl is the driver angle q in radians: 0 is fully open
 (85 mm between the pads), `Q_CLOSED` = 0.8 is fully closed. Each finger is a parallelogram four-bar
 whose links of length `LINK_M` make the angle 0.8 - q with the approach axis, so the pad-to-pad
@@ -15,9 +15,9 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-MJCF_PATH: Path = (
-    Path(__file__).resolve().parents[2] / "robots" / "robotiq_2f85" / "robotiq_2f85.xml"
-)
+from tcidm_core.resources import package_file
+
+MJCF_PATH: Path = package_file("tcidm_plugins.franka_2f85", "robotiq_2f85.xml")
 
 STROKE_M = 0.085
 """Pad-to-pad opening when fully open (m); fully closed is 0 (Robotiq 2F-85 datasheet)."""

@@ -1,6 +1,6 @@
 """Franka Emika Panda (example-robot-data URDF, STL meshes) carrying a Robotiq 2F-85.
 
-The stock Franka hand is removed from the URDF; the 2F-85 MJCF (`robots/robotiq_2f85`) is attached
+The stock Franka hand is removed from the URDF; the 2F-85 MJCF (`robotiq_2f85.xml`) is attached
 at a `gripper_mount` frame on the flange (`panda_link8`), turned by `[mount].yaw_deg` about the flange
 z axis. The TCP (`tcp` site in MJCF, `tcp` link in the URDF) sits between the fingertip pads.
 """
@@ -17,6 +17,7 @@ import yourdfpy
 from tcidm_core.arm_model import add_position_servos
 from tcidm_core.embodiment import Arm, Embodiment
 from tcidm_core.errors import ConfigError
+from tcidm_core.resources import package_path
 from tcidm_core.tool_plan import ToolPlan
 from tcidm_core.urdf import (
     cached_urdf_file,
@@ -40,7 +41,7 @@ EFFORT_NM = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
 """Joint torque limits (N m), Franka datasheet (also the URDF `effort`)."""
 ARMATURE = 0.1
 GRIPPER_PREFIX = "gripper/"
-HEAD_WEIGHTS = Path(__file__).with_name("gripper_head_2f85.safetensors")
+HEAD_WEIGHTS = package_path("tcidm_plugins.franka_2f85", "gripper_head_2f85.safetensors")
 """The learned aperture head for the 2F-85 (`tcidm train gripper-head`, see README)."""
 
 

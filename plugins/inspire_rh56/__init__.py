@@ -7,19 +7,18 @@ thumb bend, thumb rotation; `HAND.native_units` maps them to the MJCF position t
 from __future__ import annotations
 
 from collections.abc import Callable
-from pathlib import Path
 
 from tcidm_core.hands.robot_hand import RobotHandSpec
 from tcidm_core.hookspecs import hookimpl
 from tcidm_core.registry import EmbodimentEntry
+from tcidm_core.resources import package_file, package_path
 from tcidm_plugins.dexhand import hand_entry
 
-ROOT = Path(__file__).resolve().parents[2]
-CONFIG_PATH = ROOT / "embodiments" / "inspire_rh56.toml"
-WEIGHTS_PATH = Path(__file__).resolve().parent / "retargeter.safetensors"
+CONFIG_PATH = package_file(__name__, "inspire_rh56.toml")
+WEIGHTS_PATH = package_path(__name__, "retargeter.safetensors")
 HAND = RobotHandSpec(
     name="inspire_rh56",
-    mjcf_path=ROOT / "robots" / "inspire_rh56" / "inspire_rh56.xml",
+    mjcf_path=package_file(__name__, "inspire_rh56.xml"),
     actuators=("pinky", "ring", "middle", "index", "thumb_bend", "thumb_rotation"),
     tip_sites=("thumb_tip", "index_tip", "middle_tip", "ring_tip", "pinky_tip"),
     root_bodies=(

@@ -3,15 +3,15 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from pathlib import Path
 
 from tcidm_core.config import EmbodimentConfig
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.hookspecs import hookimpl
 from tcidm_core.registry import EmbodimentEntry
+from tcidm_core.resources import package_file
 
-CONFIG_PATH = Path(__file__).resolve().parents[2] / "embodiments" / "ur5_dual_mallets.toml"
-FRANKA_CONFIG_PATH = CONFIG_PATH.with_name("franka_mallet.toml")
+CONFIG_PATH = package_file(__name__, "ur5_dual_mallets.toml")
+FRANKA_CONFIG_PATH = package_file(__name__, "franka_mallet.toml")
 
 
 def _build(config: EmbodimentConfig) -> Embodiment:

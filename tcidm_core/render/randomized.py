@@ -35,7 +35,7 @@ LIGHTS = (1, 4)
 SURFACES = ("plain", "noise", "checker", "photo", "wood")
 GRIPPER_LOOKS = ("stock", "dark", "light")
 STOCK_RGB = (0.13, 0.13, 0.14)
-"""The 2F-85's dominant stock colour (its grey and dark materials, `robots/robotiq_2f85`)."""
+"""The 2F-85's dominant stock colour (its grey and dark materials, `tcidm_plugins/franka_2f85/robotiq_2f85.xml`)."""
 DISTRACTORS = (3, 6)
 SHAPES = ("box", "cylinder", "sphere")
 OCCLUDERS = (0, 2)

@@ -1,7 +1,7 @@
 """A diatonic xylophone built in code with `mujoco.MjSpec`, and the detection of its notes.
 
 The parameters (bar sizes, pitches, colours, suspension) are stored in
-`robots/xylophone/xylophone.toml`, with the facts they come from. Frame: the bars lie across the
+`xylophone.toml` (package data beside this module), with the facts they come from. Frame: the bars lie across the
 world y axis, lowest note at +y (the player's left for a player facing +x), their long axis along x;
 two rails under the nodes of the fundamental (0.224 L from each bar end) on four posts. Each bar is a
 body on a vertical slide joint with a spring-damper, so a strike moves it down and it swings back.
@@ -22,8 +22,9 @@ import mujoco
 import numpy as np
 
 from tcidm_core.errors import ConfigError
+from tcidm_core.resources import package_file
 
-PARAMS_PATH = Path(__file__).resolve().parents[2] / "robots" / "xylophone" / "xylophone.toml"
+PARAMS_PATH = package_file("tcidm_core.sim", "xylophone.toml")
 PREFIX = "xylophone/"
 RAIL_RADIUS_M = 0.006
 TRAVEL_M = (-0.015, 0.005)
