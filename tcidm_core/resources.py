@@ -23,7 +23,9 @@ def package_path(package: str, name: str) -> Path:
     try:
         resource = resources.files(package).joinpath(*name.split("/"))
     except ModuleNotFoundError:
-        raise MissingFileError(f"package {package!r} is not importable (looking for {name})") from None
+        raise MissingFileError(
+            f"package {package!r} is not importable (looking for {name})"
+        ) from None
     if not isinstance(resource, Path):
         raise MissingFileError(
             f"{package}/{name} is not on the file system ({type(resource).__name__}); "

@@ -16,6 +16,7 @@ import sys
 import sysconfig
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 
@@ -180,15 +181,27 @@ def test_ur3_runs_a_tool_plan_within_1mm_and_velocity_limits(
     assert np.all(qdot <= velocity * (1 + 1e-6))
 
 
+def _frame_count(video: Path) -> int:
+    capture = cv2.VideoCapture(str(video))
+    count = 0
+    while capture.read()[0]:
+        count += 1
+    return count
+
+
 def test_ur3_servos_track_the_joint_plan_in_simulation(
     ur3_venv: tuple[Path, Path], wobble_plan: Path
 ) -> None:
+    """`run --sim` and `replay --video` film the plugin's robot from the core's camera: the
+    plugin provides no camera."""
     python, work = ur3_venv
     out = work / "run_sim"
-    cli = ("-m", "tcidm_core.cli", "run", str(wobble_plan), "--embodiment", "ur3")
+    cli = ("-m", "tcidm_core.cli", "run", str(wobble_plan), "--embodiment", "ur3", "--sim")
     _ok(_run(python, *cli, "--out", str(out), cwd=work))
-    metrics = work / "replay.json"
+    assert _frame_count(out / "execution.mp4") == 60
+    metrics, video = work / "replay.json", work / "replay.mp4"
     replay = ("-m", "tcidm_core.cli", "replay", str(out / "joint_plan.npz"), "--embodiment", "ur3")
-    _ok(_run(python, *replay, "--out", str(metrics), cwd=work))
+    _ok(_run(python, *replay, "--out", str(metrics), "--video", str(video), cwd=work))
+    assert _frame_count(video) == 60
     tracking = json.loads(metrics.read_text())["tracking_pos_err_mm"]
     assert tracking["max"] < 10.0  # a stiff, gravity-compensated servo lags a few mm at most

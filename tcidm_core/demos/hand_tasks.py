@@ -30,10 +30,12 @@ from tcidm_core.hands.human_mjcf import human_hand_spec, keypoint_sites, set_pos
 from tcidm_core.motion import Keyframe, sample_keyframes
 from tcidm_core.perception.hands.pipeline import perceive_hand
 from tcidm_core.sim.replay import replay
-from tcidm_core.sim.scene import compose_scene
+from tcidm_core.sim.scene import FRONT_CAMERA, compose_scene
+from tcidm_core.sim.view import PREFIX
 from tcidm_core.tool_plan import ToolPlan
 
 TASKS = ("ball", "cloth")
+PLAN_CAMERA = PREFIX + "plan"
 FPS = 30.0
 HAND_LENGTH_M = 0.19
 T_WRIST_TCP = human.T_WRIST_TCP
@@ -167,7 +169,7 @@ def render_hand_bundle(task_name: str, out: Path, width: int = 320, height: int 
     spec = compose_scene(human_hand_spec(HAND_LENGTH_M), cameras=())
     add_task_objects(spec, task_name)
     camera = _camera(task, width, height)
-    camera.add_to_spec(spec, "plan")
+    camera.add_to_spec(spec, PLAN_CAMERA)
     spec.visual.global_.offwidth = max(width, 640)
     spec.visual.global_.offheight = max(height, 480)
     spec.visual.quality.shadowsize = 2048  # software GL: smaller shadow maps, no multisampling
@@ -211,13 +213,13 @@ def render_hand_bundle(task_name: str, out: Path, width: int = 320, height: int 
         set_pose(model, data, poses, k)
         mujoco.mj_forward(model, data)
         kp_base[k] = data.site_xpos[sites]
-        renderer.update_scene(data, camera="plan")
+        renderer.update_scene(data, camera=PLAN_CAMERA)
         bgr = cv2.cvtColor(renderer.render(), cv2.COLOR_RGB2BGR)
         writer.write(bgr)
         cv2.imwrite(str(frames_dir / f"{k:06d}.png"), bgr)
         if k == 0:
             renderer.enable_depth_rendering()
-            renderer.update_scene(data, camera="plan")
+            renderer.update_scene(data, camera=PLAN_CAMERA)
             np.save(out / "depth0.npy", renderer.render().astype(np.float32))
             renderer.disable_depth_rendering()
     writer.release()
@@ -279,7 +281,7 @@ def run_hand_task(
         positions.append(object_position(model, data, task_name))
 
     result = replay(
-        embodiment, joint_plan, spec=spec, observers=[observe],
+        embodiment, joint_plan, spec=spec, observers=[observe], camera=FRONT_CAMERA,
         video_path=out / "execution.mp4" if video else None, hold_s=0.8,
     )  # fmt: skip
     pos = np.array(positions)

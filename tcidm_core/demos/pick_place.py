@@ -25,7 +25,8 @@ from tcidm_core.errors import TcidmError
 from tcidm_core.joint_plan import JointPlan
 from tcidm_core.motion import Keyframe, sample_keyframes
 from tcidm_core.sim.replay import ReplayResult, replay
-from tcidm_core.sim.scene import Box, Marker, compose_scene
+from tcidm_core.sim.scene import FRONT_CAMERA, Box, Marker, compose_scene
+from tcidm_core.sim.view import PREFIX
 from tcidm_core.tool_plan import ToolPlan
 
 CUBE_HALF_M = 0.025
@@ -193,7 +194,7 @@ def run_pick_place(
 
     `q0`: the robot's measured state at the first frame; `obstacles`: other boxes on the table;
     `camera`: render the execution video from this camera (e.g. the plan video's) instead of
-    the scene's `front` camera.
+    the scene's `tcidm/front` camera.
     """
     task = task or PickPlaceTask()
     plan = plan or pick_place_plan(embodiment, task)
@@ -215,10 +216,10 @@ def run_pick_place(
         markers=[Marker("target", (task.target_xy[0], task.target_xy[1], 0.0005))],
         timestep_s=embodiment.config.sim.timestep_s,
     )
-    view = "front"
+    view = FRONT_CAMERA
     if camera is not None:
-        camera.add_to_spec(scene, "plan_camera")
-        view = "plan_camera"
+        view = PREFIX + "plan"
+        camera.add_to_spec(scene, view)
     result = replay(
         embodiment, joint_plan, scene, video_path=video_path, camera=view, track_bodies=["cube"]
     )

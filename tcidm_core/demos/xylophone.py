@@ -25,7 +25,7 @@ from tcidm_core.errors import ConfigError, TcidmError
 from tcidm_core.joint_plan import JointPlan
 from tcidm_core.motion import Keyframe, min_jerk, sample_keyframes
 from tcidm_core.sim.replay import ReplayResult, replay
-from tcidm_core.sim.scene import Camera, compose_scene
+from tcidm_core.sim.scene import FRONT_CAMERA, SIDE_CAMERA, Camera, compose_scene
 from tcidm_core.sim.xylophone import NoteDetector, Onset, Xylophone, add_xylophone
 from tcidm_core.tool_plan import ToolPlan, ToolTrack
 
@@ -56,8 +56,8 @@ across the xylophone, so its wrists stay apart without leaning."""
 FPS = 30.0
 TAIL_S = 0.6
 CAMERAS = (
-    Camera("front", pos_m=(1.25, 0.0, 0.85), target_m=(0.35, 0.0, 0.12), fovy_deg=50.0),
-    Camera("side", pos_m=(0.45, -1.2, 0.55), target_m=(0.38, 0.0, 0.15), fovy_deg=50.0),
+    Camera(FRONT_CAMERA, pos_m=(1.25, 0.0, 0.85), target_m=(0.35, 0.0, 0.12), fovy_deg=50.0),
+    Camera(SIDE_CAMERA, pos_m=(0.45, -1.2, 0.55), target_m=(0.38, 0.0, 0.15), fovy_deg=50.0),
 )
 
 
@@ -158,7 +158,7 @@ def strike_plan(
 
 
 def xylophone_scene(embodiment: Embodiment, xylo: Xylophone) -> mujoco.MjSpec:
-    """The embodiment at its table with the xylophone and the `front` / `side` cameras."""
+    """The embodiment at its table with the xylophone and the `tcidm/front` / `tcidm/side` cameras."""
     spec = compose_scene(
         embodiment.robot_spec(), cameras=CAMERAS, timestep_s=embodiment.config.sim.timestep_s
     )
@@ -241,7 +241,7 @@ def play(
     xylo: Xylophone,
     joint_plan: JointPlan,
     video_path: Path | None = None,
-    camera: str = "front",
+    camera: str = FRONT_CAMERA,
     observers: Sequence[Any] = (),
     spec: mujoco.MjSpec | None = None,
 ) -> Performance:

@@ -29,8 +29,9 @@ from tcidm_core.render.textures import (
     wood_texture,
 )
 from tcidm_core.sim.scene import TABLE_CENTER_XY, TABLE_SIZE_XY, Box, Marker, compose_scene
+from tcidm_core.sim.view import PREFIX
 
-CAMERA = "render"
+CAMERA = PREFIX + "render"
 """Name of the bundle camera in the rendered model."""
 OCCLUDER = "occluder"
 SURFACE_TEXTURES = {

@@ -3,7 +3,8 @@
 Position control at the plan's rate (commands interpolated linearly between waypoints), physics at
 the config's timestep (>= 500 Hz). At every waypoint it records the achieved TCP pose of each tool
 against the commanded one (forward kinematics of the planned `q`), the measured effector state,
-and the positions of tracked bodies. Optionally writes `execution.mp4` from a scene camera.
+and the positions of tracked bodies. Optionally writes `execution.mp4` from a scene camera, by
+default the core's `tcidm/view`, framed on the robot and the plan's TCP path (`sim.view`).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from tcidm_core.errors import JointMismatchError
 from tcidm_core.ik.base import pose_errors
 from tcidm_core.joint_plan import JointPlan
 from tcidm_core.sim.video import VideoWriter
+from tcidm_core.sim.view import VIEW_CAMERA, add_view_camera, check_reserved_cameras, frame_view
 
 Observer = Callable[[mujoco.MjModel, mujoco.MjData, int], None]
 """Called as `observer(model, data, k)` at waypoint k, after the replay's own records."""
@@ -73,7 +75,7 @@ def replay(
     plan: JointPlan,
     spec: mujoco.MjSpec | None = None,
     video_path: Path | None = None,
-    camera: str = "front",
+    camera: str | None = None,
     track_bodies: Sequence[str] = (),
     hold_s: float | None = None,
     observers: Sequence[Observer] = (),
@@ -87,11 +89,18 @@ def replay(
     derived quantities (`xpos`, `site_xpos`) lag `qpos` by one step; an observer may call
     `mj_kinematics` to refresh them: the next step recomputes everything, so physics is unchanged.
     `step_observers` see every physics step of the plan and the hold (e.g. to time note onsets).
+    The video is filmed from `camera` of the scene, or, when None, from the core's camera
+    `tcidm/view`, added to `spec` and aimed at the robot and the commanded TCP path.
     """
     plan.require_joints(embodiment.joint_names)
     sim = embodiment.config.sim
-    spec = spec if spec is not None else embodiment.robot_spec()
+    if spec is None:
+        spec = embodiment.robot_spec()
+        check_reserved_cameras(spec, f"embodiment {embodiment.name!r}")
     spec.option.timestep = sim.timestep_s
+    view = camera if camera is not None else VIEW_CAMERA
+    if video_path is not None and camera is None:
+        add_view_camera(spec)
     model = spec.compile()
     data = mujoco.MjData(model)
     try:
@@ -117,7 +126,12 @@ def replay(
     achieved = {t: np.empty((n, 4, 4)) for t in tools}
     effector = {t: np.zeros(n) for t in tools}
     body_pos = {b: np.empty((n, 3)) for b in track_bodies}
-    writer = VideoWriter(video_path, model, sim, camera, fps=plan_fps(plan)) if video_path else None
+    writer = None
+    if video_path is not None:
+        if camera is None:
+            path = np.concatenate([T[:, :3, 3] for T in commanded.values()])
+            frame_view(model, data, path, aspect=sim.video_width / sim.video_height)
+        writer = VideoWriter(video_path, model, sim, view, fps=plan_fps(plan))
 
     t0 = data.time
     wall = 0.0

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from tcidm_core.sim.view import PREFIX, check_reserved_cameras, look_at_quat
+
 TABLE_CENTER_XY = (0.55, 0.0)
 TABLE_SIZE_XY = (0.9, 1.2)
 
@@ -61,7 +63,8 @@ class Marker:
 
 @dataclass(frozen=True)
 class Camera:
-    """A camera looking from `pos_m` at `target_m` (world frame), vertical field of view in deg."""
+    """A camera looking from `pos_m` at `target_m` (world frame), vertical field of view in deg;
+    core cameras are named `tcidm/<role>` (`tcidm_core.sim.view.PREFIX`)."""
 
     name: str
     pos_m: tuple[float, float, float]
@@ -69,27 +72,12 @@ class Camera:
     fovy_deg: float = 50.0
 
 
+FRONT_CAMERA = PREFIX + "front"
+SIDE_CAMERA = PREFIX + "side"
 DEFAULT_CAMERAS = (
-    Camera("front", pos_m=(1.55, 0.45, 0.95), target_m=(0.3, 0.0, 0.25), fovy_deg=55.0),
-    Camera("side", pos_m=(0.6, -1.4, 0.6), target_m=(0.5, 0.0, 0.15)),
+    Camera(FRONT_CAMERA, pos_m=(1.55, 0.45, 0.95), target_m=(0.3, 0.0, 0.25), fovy_deg=55.0),
+    Camera(SIDE_CAMERA, pos_m=(0.6, -1.4, 0.6), target_m=(0.5, 0.0, 0.15)),
 )
-
-
-def look_at_quat(pos: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """MuJoCo camera quaternion (wxyz) at `pos` looking at `target` with world +z up.
-
-    A MuJoCo camera looks along its -z axis with +y up (OpenCV axes = MuJoCo axes x diag(1,-1,-1)).
-    """
-    back = pos - target
-    back /= np.linalg.norm(back)
-    right = np.cross([0.0, 0.0, 1.0], back)
-    if np.linalg.norm(right) < 1e-9:
-        right = np.array([1.0, 0.0, 0.0])
-    right /= np.linalg.norm(right)
-    up = np.cross(back, right)
-    quat = np.zeros(4)
-    mujoco.mju_mat2Quat(quat, np.column_stack([right, up, back]).reshape(-1))
-    return quat
 
 
 def compose_scene(
@@ -102,9 +90,11 @@ def compose_scene(
     """Add floor, table, lights, cameras and objects to `robot` (modified and returned).
 
     Keyframes are removed: the free joints of objects change the state size. Replay sets the
-    initial state by joint name instead.
+    initial state by joint name instead. The robot's own cameras are kept; a camera of the
+    robot named with the core's prefix `tcidm/` is a `ConfigError`.
     """
     spec = robot
+    check_reserved_cameras(spec, f"robot model {spec.modelname!r}")
     for key in list(spec.keys):
         spec.delete(key)
     spec.option.timestep = timestep_s
