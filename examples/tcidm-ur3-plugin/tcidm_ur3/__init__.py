@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from pathlib import Path
 
 from tcidm_core.config import EmbodimentConfig
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.hookspecs import hookimpl
 from tcidm_core.registry import EmbodimentEntry
+from tcidm_core.resources import package_file
 
-CONFIG_PATH = Path(__file__).resolve().parent / "ur3.toml"
+CONFIG_PATH = package_file(__name__, "ur3.toml")
 """The default embodiment config, shipped inside the package (package data)."""
 
 
