@@ -42,7 +42,7 @@ EFFORT_NM = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
 ARMATURE = 0.1
 GRIPPER_PREFIX = "gripper/"
 HEAD_WEIGHTS = package_path("tcidm_plugins.franka_2f85", "gripper_head_2f85.safetensors")
-"""The learned aperture head for the 2F-85 (`tcidm train gripper-head`, see README)."""
+"""The learned aperture head for the 2F-85 (`tcidm train gripper-head`, see docs/perception.md)."""
 
 
 def panda_urdf(T_flange_mount: np.ndarray, T_mount_tcp: np.ndarray) -> yourdfpy.URDF:
