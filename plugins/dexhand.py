@@ -9,8 +9,10 @@ is not followed). `[effector]` must be `head = "hand"` with `retargeter = "learn
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
+from typing import Literal
 
 import mujoco
 import numpy as np
@@ -29,6 +31,25 @@ HAND_PREFIX = "hand/"
 MOUNTS = ("franka", "float")
 MOUNT_KEYS = ("base", "yaw_deg", "offset_m", "float_pos_m", "float_quat_wxyz")
 EFFECTOR_KEYS = ("head", "retargeter")
+
+
+@dataclass(frozen=True)
+class HandMount:
+    """`[mount]` of a hand: on the Panda flange (`franka`: yaw about its z, deg; plate, m) or
+    floating (`float`: the wrist's pose in the world, m and a wxyz quaternion)."""
+
+    base: Literal["franka", "float"] = "franka"
+    yaw_deg: float = -90.0
+    offset_m: float = field(default=0.0, metadata={"min": 0.0, "max": 0.2})
+    float_pos_m: tuple[float, ...] = field(default=(0.5, 0.0, 0.3), metadata={"length": 3})
+    float_quat_wxyz: tuple[float, ...] = field(default=(1.0, 0.0, 0.0, 0.0), metadata={"length": 4})
+
+
+@dataclass(frozen=True)
+class HandEffector:
+    """A hand plugin's own `[effector]` key: which retargeter turns keypoints into commands."""
+
+    retargeter: Literal["learned", "optimisation"] = "learned"
 
 
 class DexHandEmbodiment(Embodiment):
@@ -229,5 +250,9 @@ def hand_entry(
         return DexHandEmbodiment(config, hand, weights)
 
     return EmbodimentEntry(
-        name=hand.name, factory=build, config_path=config_path, description=description
+        name=hand.name,
+        factory=build,
+        config_path=config_path,
+        description=description,
+        tables={"mount": HandMount, "effector": HandEffector},
     )

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -21,6 +22,14 @@ if TYPE_CHECKING:
 
 TABLES = ("embodiment", "tools", "ik", "effector", "sim", "mount", "model", "perception")
 EFFECTOR_HEADS = ("gripper", "none", "hand")
+PLUGIN_TABLES = ("mount", "model")
+"""Tables whose schema the plugin declares (`EmbodimentEntry.tables`); the others are the core's.
+`EmbodimentEntry.tables["effector"]` declares the plugin's own keys of `[effector]`."""
+CORE_EFFECTOR_KEYS = {
+    "gripper": ("head", "source", "encoder", "weights", "checkpoint", "rest_align_s"),
+    "hand": ("head",),
+    "none": ("head",),
+}
 
 
 @dataclass(frozen=True)
@@ -125,14 +134,22 @@ def config_from_dict(
         if name in raw and not isinstance(raw[name], dict):
             raise ConfigError(f"[{name}] must be a table, got {raw[name]!r}")
     emb = raw.get("embodiment", {})
+    if sorted(emb) != ["name"]:
+        unknown = sorted(set(emb) - {"name"})
+        raise ConfigError(f"[embodiment]: unknown key(s) {unknown}; valid keys: ['name']")
     name = emb.get("name")
     if not isinstance(name, str) or not name:
-        raise ConfigError("[embodiment].name: required, the registered embodiment name")
+        raise ConfigError(
+            f"[embodiment].name: expected the registered embodiment name, got {name!r}"
+        )
     tools = raw.get("tools", {})
-    if not tools or not all(isinstance(v, str) for v in tools.values()):
+    if not tools:
         raise ConfigError(
             "[tools]: map each ToolPlan tool name to an arm name, e.g. gripper = 'arm'"
         )
+    for tool, arm in tools.items():
+        if not isinstance(arm, str) or not arm:
+            raise ConfigError(f"[tools].{tool}: expected the name of an arm, got {arm!r}")
     effector = dict(raw.get("effector", {"head": "none"}))
     head = effector.get("head", "none")
     if head not in EFFECTOR_HEADS:
@@ -143,6 +160,9 @@ def config_from_dict(
         from tcidm_core.heads.config import GripperHeadConfig
 
         GripperHeadConfig.from_table(effector)
+    from tcidm_core.perception.settings import perception_settings
+
+    perception_settings(raw.get("perception", {}))  # checked now, not when first perceived
     return EmbodimentConfig(
         name=name,
         path=path,
@@ -152,3 +172,32 @@ def config_from_dict(
         sim=SimSettings.from_dict(raw.get("sim", {})),
         raw=raw,
     )
+
+
+def check_plugin_tables(config: EmbodimentConfig, tables: Mapping[str, type]) -> None:
+    """Validate the plugin-owned tables of `config` (and its own `[effector]` keys) against the
+    schemas its plugin declares; a table the plugin does not declare must be absent."""
+    from tcidm_core.schema import parse_table, valid_keys
+
+    for name in PLUGIN_TABLES:
+        table = config.raw.get(name)
+        if table is None:
+            continue
+        if name not in tables:
+            declared = [f"[{t}]" for t in PLUGIN_TABLES if t in tables] or ["none"]
+            raise ConfigError(
+                f"[{name}]: {config.name} takes no [{name}] table; its own tables: "
+                f"{', '.join(declared)}"
+            )
+        parse_table(tables[name], table, f"[{name}]")
+    core = CORE_EFFECTOR_KEYS[config.effector_head]
+    extras = tables.get("effector")
+    own = valid_keys(extras) if extras is not None else []
+    unknown = sorted(set(config.effector) - set(core) - set(own))
+    if unknown:
+        raise ConfigError(
+            f"[effector]: unknown key(s) {unknown} for head {config.effector_head!r}; valid "
+            f"keys: {sorted({*core, *own})}"
+        )
+    if extras is not None:
+        parse_table(extras, {k: v for k, v in config.effector.items() if k in own}, "[effector]")

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import os
 import traceback
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
@@ -43,6 +43,9 @@ class EmbodimentEntry:
     factory: Callable[[EmbodimentConfig], Embodiment]
     config_path: Path
     description: str = ""
+    tables: Mapping[str, type] = field(default_factory=dict)
+    """Schemas (typed dataclasses, `tcidm_core.schema`) of the plugin's own config tables:
+    `mount`, `model`, and `effector` for its own `[effector]` keys; checked at `create()`."""
 
 
 @dataclass(frozen=True)
@@ -87,7 +90,7 @@ class Registry:
         self, name: str, config_path: Path | None = None, overrides: list[str] | None = None
     ) -> Embodiment:
         """Build embodiment `name` from its default TOML (or `config_path`) plus `--set` overrides."""
-        from tcidm_core.config import load_config
+        from tcidm_core.config import check_plugin_tables, load_config
 
         entry = self.embodiment(name)
         config = load_config(config_path or entry.config_path, overrides)
@@ -95,6 +98,7 @@ class Registry:
             raise ConfigError(
                 f"config {config.path} is for embodiment {config.name!r}, not {name!r}"
             )
+        check_plugin_tables(config, entry.tables)
         return entry.factory(config)
 
     def embodiment(self, name: str) -> EmbodimentEntry:

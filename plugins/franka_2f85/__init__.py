@@ -3,14 +3,24 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass, field
 
 from tcidm_core.config import EmbodimentConfig
 from tcidm_core.embodiment import Embodiment
+from tcidm_core.heads.config import GripCommandTable
 from tcidm_core.hookspecs import hookimpl
 from tcidm_core.registry import EmbodimentEntry
 from tcidm_core.resources import package_file
 
 CONFIG_PATH = package_file(__name__, "franka_2f85.toml")
+
+
+@dataclass(frozen=True)
+class FrankaMount:
+    """`[mount]`: the 2F-85 on the flange (`panda_link8`): yaw about its z (deg), plate (m)."""
+
+    yaw_deg: float = -45.0
+    offset_m: float = field(default=0.0, metadata={"min": 0.0, "max": 0.2})
 
 
 def _build(config: EmbodimentConfig) -> Embodiment:
@@ -27,5 +37,6 @@ def tcidm_register_embodiments(register: Callable[[EmbodimentEntry], None]) -> N
             factory=_build,
             config_path=CONFIG_PATH,
             description="Franka Emika Panda with a Robotiq 2F-85 gripper (mink or placo IK)",
+            tables={"mount": FrankaMount, "effector": GripCommandTable},
         )
     )

@@ -6,6 +6,7 @@ from collections.abc import Callable
 
 from tcidm_core.config import EmbodimentConfig
 from tcidm_core.embodiment import Embodiment
+from tcidm_core.heads.config import BinaryGripTable
 from tcidm_core.hookspecs import hookimpl
 from tcidm_core.registry import EmbodimentEntry
 from tcidm_core.resources import package_file
@@ -30,5 +31,6 @@ def tcidm_register_embodiments(register: Callable[[EmbodimentEntry], None]) -> N
             factory=_build,
             config_path=CONFIG_PATH,
             description="Meta-World's Sawyer (mocap-driven, two-finger gripper; needs metaworld)",
+            tables={"effector": BinaryGripTable},
         )
     )

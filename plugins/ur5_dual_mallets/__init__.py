@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass, field
 
 from tcidm_core.config import EmbodimentConfig
 from tcidm_core.embodiment import Embodiment
@@ -12,6 +13,33 @@ from tcidm_core.resources import package_file
 
 CONFIG_PATH = package_file(__name__, "ur5_dual_mallets.toml")
 FRANKA_CONFIG_PATH = package_file(__name__, "franka_mallet.toml")
+XYZ = {"length": 3}
+
+
+@dataclass(frozen=True)
+class DualMount:
+    """`[mount]`: each arm's `base_link` in the world (table top z = 0): position (m), yaw (deg)."""
+
+    left_pos_m: tuple[float, ...] = field(default=(0.40, 0.62, 0.0), metadata=XYZ)
+    left_yaw_deg: float = -90.0
+    right_pos_m: tuple[float, ...] = field(default=(0.40, -0.62, 0.0), metadata=XYZ)
+    right_yaw_deg: float = 90.0
+
+
+@dataclass(frozen=True)
+class XylophoneModel:
+    """`[model]` of the mallet robots: where the xylophone stands (m, world frame)."""
+
+    xylophone_pos_m: tuple[float, ...] = field(default=(0.42, 0.0, 0.0), metadata=XYZ)
+
+
+@dataclass(frozen=True)
+class DualModel(XylophoneModel):
+    """`[model]` of the UR5 pair: plus mink's collision avoidance between arms, mallets and frame."""
+
+    collision_avoidance: bool = False
+    collision_min_distance_m: float = field(default=0.03, metadata={"min": 0.0})
+    collision_detection_distance_m: float = field(default=0.08, metadata={"min": 0.0})
 
 
 def _build(config: EmbodimentConfig) -> Embodiment:
@@ -34,6 +62,7 @@ def tcidm_register_embodiments(register: Callable[[EmbodimentEntry], None]) -> N
             factory=_build,
             config_path=CONFIG_PATH,
             description="Two UR5 arms, each with a xylophone mallet (bimanual mink or placo IK)",
+            tables={"mount": DualMount, "model": DualModel},
         )
     )
     register(
@@ -42,5 +71,6 @@ def tcidm_register_embodiments(register: Callable[[EmbodimentEntry], None]) -> N
             factory=_build_franka,
             config_path=FRANKA_CONFIG_PATH,
             description="Franka Panda with a xylophone mallet (plan robot for cross-embodiment)",
+            tables={"model": XylophoneModel},
         )
     )

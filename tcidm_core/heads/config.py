@@ -15,8 +15,8 @@ plugin (e.g. the 2F-85's `command`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import dataclass, field
+from typing import Any, Literal
 
 from tcidm_core.errors import ConfigError
 from tcidm_core.heads.encoders import ENCODERS
@@ -61,3 +61,22 @@ class GripperHeadConfig:
         if self.source != "scripted":
             out["rest_align_s"] = self.rest_align_s
         return out
+
+
+UNIT = {"min": 0.0, "max": 1.0}
+
+
+@dataclass(frozen=True)
+class BinaryGripTable:
+    """A gripper plugin's `[effector]` command keys: close fully below `close_below`
+    (normalised aperture), reopen above `open_above` (hysteresis)."""
+
+    close_below: float = field(default=0.7, metadata=UNIT)
+    open_above: float = field(default=0.85, metadata=UNIT)
+
+
+@dataclass(frozen=True)
+class GripCommandTable(BinaryGripTable):
+    """`BinaryGripTable` plus `command`: `binary`, or `continuous` (the aperture itself)."""
+
+    command: Literal["binary", "continuous"] = "continuous"

@@ -111,10 +111,11 @@ class PerceptionSettings:
 def perception_settings(table: dict[str, Any]) -> PerceptionSettings:
     """`PerceptionSettings` from the `[perception]` table of a config, with specific errors."""
     table = dict(table)
-    options = {k: table.pop(k) for k in [k for k, v in table.items() if isinstance(v, dict)]}
     valid = {
         f.name: f for f in dataclasses.fields(PerceptionSettings) if f.name != "backend_options"
     }
+    subtables = [k for k, v in table.items() if isinstance(v, dict) and k not in valid]
+    options = {k: table.pop(k) for k in subtables}  # [perception.<backend>] options
     unknown = sorted(set(table) - set(valid))
     if unknown:
         raise ConfigError(f"[perception]: unknown key(s) {unknown}; valid keys are {sorted(valid)}")
