@@ -7,9 +7,11 @@ holds one summary row per bundle (in input order). A failed bundle is reported, 
 from __future__ import annotations
 
 import contextlib
+import functools
 import io
 import json
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -41,16 +43,14 @@ class BatchJob:
         return argv
 
 
-def run_job(job: BatchJob) -> dict[str, Any]:
-    """`tcidm run` on one bundle (its printout discarded); frames and ms per frame from its report.
+def run_job(job: BatchJob, command: Callable[[list[str]], Any]) -> dict[str, Any]:
+    """`command(argv)` (the CLI's `tcidm run`, given by the caller) on one bundle, its printout
+    discarded; frames and ms per frame from its report.
 
     Raises what `tcidm run` raises (a `TcidmError` on bad input); its output folder is then empty.
     """
-    from tcidm_core.cli import build_parser
-
-    args = build_parser().parse_args(job.argv())
     with contextlib.redirect_stdout(io.StringIO()):
-        args.func(args)
+        command(job.argv())
     report = json.loads((job.out / "report.json").read_text())
     perception = report["perception"]
     return {
@@ -128,15 +128,17 @@ def format_table(rows: list[dict[str, Any]]) -> str:
 def run_batch(
     jobs: list[BatchJob],
     out: Path,
+    command: Callable[[list[str]], Any],
     *,
     workers: int | None = None,
     address: str | None = None,
     serial: bool = False,
 ) -> tuple[list[dict[str, Any]], str]:
-    """Run every job, write `out/batch.json`; the summary rows and the printed table."""
+    """Run every job through `command` (a picklable top-level function taking a `tcidm`
+    argv), write `out/batch.json`; the summary rows and the printed table."""
     start = time.perf_counter()
     results = map_tasks(
-        run_job,
+        functools.partial(run_job, command=command),
         jobs,
         labels=[j.bundle.name for j in jobs],
         workers=workers,

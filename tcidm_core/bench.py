@@ -39,9 +39,9 @@ def run_bench(what: str, registry: Registry, args: argparse.Namespace) -> str:
         )
     if what == "perception":
         from tcidm_core.bench_perception import run
-        from tcidm_core.cli import _size
+        from tcidm_core.cli_args import parse_size
 
-        width, height = _size(args.size)
+        width, height = parse_size(args.size)
         plot = Path(args.plot)
         plot.parent.mkdir(parents=True, exist_ok=True)
         embodiment = registry.create(args.embodiment, overrides=list(args.set or []))
@@ -59,9 +59,9 @@ def run_bench(what: str, registry: Registry, args: argparse.Namespace) -> str:
         return f"{table}\nplot of one scenario: {plot}"
     if what == "pick-place" and args.suite == "randomized":
         from tcidm_core.bench_randomized import run_pick_place_suite
-        from tcidm_core.cli import _size
+        from tcidm_core.cli_args import parse_size
 
-        width, height = _size(args.size)
+        width, height = parse_size(args.size)
         return run_pick_place_suite(
             args.embodiment,
             args.scenes or 20,
@@ -74,9 +74,9 @@ def run_bench(what: str, registry: Registry, args: argparse.Namespace) -> str:
         )
     if what in ("pick-place", "gripper-head"):
         from tcidm_core.bench_pick_place import run as run_pick_place
-        from tcidm_core.cli import _size
+        from tcidm_core.cli_args import parse_size
 
-        width, height = _size(args.size)
+        width, height = parse_size(args.size)
         overrides = [*(args.set or []), "effector.source=geometric"]
         embodiment = registry.create(args.embodiment, overrides=overrides)
         cache = Path(args.cache or "tcidm_out/bench_scenes")

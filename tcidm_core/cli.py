@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from tcidm_core import __version__
+from tcidm_core.cli_args import parse_size
 from tcidm_core.errors import TcidmError
 from tcidm_core.registry import Registry, load_registry
 
@@ -115,6 +116,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def run_command(argv: list[str]) -> Any:
+    """A `tcidm` command from its argv, errors raised (not printed): a batch job's runner."""
+    args = build_parser().parse_args(argv)
+    return args.func(args)
+
+
 def cmd_batch(args: argparse.Namespace) -> int:
     from tcidm_core.batch import BatchJob, exit_code, find_bundles, run_batch
 
@@ -135,7 +142,12 @@ def cmd_batch(args: argparse.Namespace) -> int:
         for b in bundles
     ]
     rows, table = run_batch(
-        jobs, out.resolve(), workers=args.workers, address=args.address, serial=args.serial
+        jobs,
+        out.resolve(),
+        run_command,
+        workers=args.workers,
+        address=args.address,
+        serial=args.serial,
     )
     print(table)
     return exit_code(rows)
@@ -201,7 +213,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    from tcidm_core.demos.pick_place import PickPlaceTask, run_pick_place, run_pick_place_from_video
+    from tcidm_core.demos.pick_place import PickPlaceTask, run_pick_place
+    from tcidm_core.demos.pick_place_video import run_pick_place_from_video
     from tcidm_core.outdir import staged_output
 
     registry = _registry(args)
@@ -223,7 +236,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
             outcome.tool_plan.save(stage / "tool_plan.json")
             outcome.joint_plan.save(stage / "joint_plan.npz")
         else:
-            width, height = _size(args.size)
+            width, height = parse_size(args.size)
             outcome, perception = run_pick_place_from_video(
                 embodiment,
                 registry,
@@ -271,22 +284,12 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0 if outcome.success else 1
 
 
-def _size(text: str) -> tuple[int, int]:
-    from tcidm_core.errors import TcidmError
-
-    try:
-        width, height = (int(v) for v in str(text).lower().split("x"))
-    except ValueError:
-        raise TcidmError(f"--size {text!r}: expected WIDTHxHEIGHT, e.g. 640x480") from None
-    return width, height
-
-
 def cmd_render(args: argparse.Namespace) -> int:
     from tcidm_core.render import RenderOptions, render_bundle
     from tcidm_core.render.depth_conditions import depth_fields
     from tcidm_core.render.ground_truth import FILENAME
 
-    width, height = _parse_size(args.size)
+    width, height = parse_size(args.size)
     options = RenderOptions(
         seed=args.seed,
         width=width,
@@ -313,13 +316,6 @@ def cmd_render(args: argparse.Namespace) -> int:
     )
     print(f"  bundle written to {out.resolve()}")
     return 0
-
-
-def _parse_size(text: str) -> tuple[int, int]:
-    w, sep, h = text.lower().partition("x")
-    if not sep or not w.isdigit() or not h.isdigit():
-        raise TcidmError(f"--size {text!r}: expected WIDTHxHEIGHT in pixels, e.g. 640x480")
-    return int(w), int(h)
 
 
 def cmd_train(args: argparse.Namespace) -> int:

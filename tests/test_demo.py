@@ -7,7 +7,7 @@ from pathlib import Path
 import cv2
 import pytest
 
-from tcidm_core.demos.pick_place import run_pick_place_from_video
+from tcidm_core.demos.pick_place_video import run_pick_place_from_video
 from tcidm_core.registry import load_registry
 
 

@@ -59,11 +59,11 @@ def add_train_parser(train: Any) -> None:
 
 
 def cmd_hand_demo(args: argparse.Namespace, registry: Registry) -> int:
-    from tcidm_core.cli import _size
+    from tcidm_core.cli_args import parse_size
     from tcidm_core.demos.hand_tasks import run_hand_task
 
     embodiment = registry.create(args.embodiment, overrides=list(args.set or []))
-    width, height = _size(args.size)
+    width, height = parse_size(args.size)
     report = run_hand_task(
         embodiment, args.task, Path(args.out), width, height, args.keypoints, not args.no_video
     )

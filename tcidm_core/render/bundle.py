@@ -35,8 +35,9 @@ from tcidm_core.errors import TcidmError
 from tcidm_core.outdir import staged_output
 from tcidm_core.render.ground_truth import FILENAME as GT_FILENAME
 from tcidm_core.render.ground_truth import GroundTruth
-from tcidm_core.render.layout import Layout, plan_scene
+from tcidm_core.render.layout import Layout
 from tcidm_core.render.options import RenderOptions
+from tcidm_core.render.plan import plan_scene
 from tcidm_core.render.relative_depth import RelativeDepth
 from tcidm_core.render.scene import CAMERA, build_spec, tool_geom_ids
 from tcidm_core.render.visibility import open_renderer, scene_option, tool_mask

@@ -69,18 +69,14 @@ class Layout:
     depth_rng: np.random.Generator = field(repr=False, compare=False)
 
 
-def plan_scene(
+def plan_demo_scene(
     embodiment: Embodiment,
     options: RenderOptions,
     camera_tries: int = 200,
     occluder_tries: int = 60,
 ) -> Layout:
-    """Draw the task, scene, camera and occluder for `options.seed` and check them (see module;
-    the randomized family: `random_layout.plan_randomized`)."""
-    if options.scene == "randomized":
-        from tcidm_core.render.random_layout import plan_randomized  # it builds on this module
-
-        return plan_randomized(embodiment, options)
+    """Draw the demo family's task, scene, camera and occluder for `options.seed` and check them
+    (see module; `render.plan.plan_scene` picks the family)."""
     rngs = streams(options.seed)
     motion = expert_motion(embodiment, rngs["task"], options)
     scene_rng = rngs["scene"]
