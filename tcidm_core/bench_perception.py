@@ -18,6 +18,7 @@ from typing import Any, Literal
 import cv2
 import numpy as np
 
+from tcidm_core import geometry
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.errors import TcidmError
 from tcidm_core.perception.bundle import PlanBundle, load_bundle
@@ -49,10 +50,8 @@ METHODS = {
 
 def pose_errors(T: np.ndarray, T_true: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per-frame position error (cm) and rotation error (deg)."""
-    dp = np.linalg.norm(T[:, :3, 3] - T_true[:, :3, 3], axis=1) * 100.0
-    R = np.einsum("nji,njk->nik", T_true[:, :3, :3], T[:, :3, :3])
-    cos = np.clip((np.trace(R, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
-    return dp, np.rad2deg(np.arccos(cos))
+    dp_m, dr_rad = geometry.pose_errors(T, T_true)
+    return dp_m * 100.0, np.rad2deg(dr_rad)
 
 
 def _with_condition(

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from tcidm_core.geometry import rotation_angle_rad
 from tcidm_core.heads.fusion import smooth
 from tcidm_core.heads.metrics import MIN_EVENT_RANGE, events
 
@@ -47,9 +48,7 @@ def rest_mask(T_base_tcp: np.ndarray, fps: float) -> np.ndarray:
     p = np.stack([smooth(T[:, i, 3], sigma) for i in range(3)], axis=1)
     speed = np.linalg.norm(np.gradient(p, axis=0), axis=1) * fps
     # Angle between consecutive rotations (trace formula), then smoothed like the positions.
-    R = T[:, :3, :3]
-    cos = (np.einsum("nij,nij->n", R[1:], R[:-1]) - 1.0) / 2.0
-    step = np.arccos(np.clip(cos, -1.0, 1.0))
+    step = rotation_angle_rad(T[1:], T[:-1])
     rate = smooth(np.concatenate([step[:1], step]), sigma) * fps
     return np.asarray((speed < REST_SPEED_M_S) & (rate < REST_RATE_RAD_S))
 

@@ -13,6 +13,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from tcidm_core import geometry
 from tcidm_core.errors import ConfigError, IKError
 
 BACKENDS = ("mink", "placo")
@@ -125,10 +126,8 @@ def active_frames(backend: str, kind: str, frames: tuple[str, ...], targets: dic
 
 def pose_errors(T_target: np.ndarray, T_actual: np.ndarray) -> tuple[float, float]:
     """Position error (m) and rotation angle error (rad) between two 4x4 poses."""
-    dp = float(np.linalg.norm(T_target[:3, 3] - T_actual[:3, 3]))
-    R = T_target[:3, :3].T @ T_actual[:3, :3]
-    cos = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
-    return dp, float(np.arccos(cos))
+    dp, dr = geometry.pose_errors(T_target, T_actual)
+    return float(dp), float(dr)
 
 
 def enforce_limits(

@@ -27,6 +27,7 @@ import numpy as np
 
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.errors import ConfigError
+from tcidm_core.geometry import rotation_angle_rad
 from tcidm_core.metaworld.env import CAMERAS
 from tcidm_core.metaworld.film import DEPTH_MODES, FilmOptions, T_hand_tcp, film_expert
 from tcidm_core.metaworld.replay import replay_plan
@@ -136,9 +137,7 @@ def _replay_row(method: str, rep: Any) -> dict[str, Any]:
 
 
 def _angle_deg(T: np.ndarray, T_ref: np.ndarray) -> np.ndarray:
-    R = np.einsum("nji,njk->nik", T[:, :3, :3], T_ref[:, :3, :3])
-    cos = np.clip((np.trace(R, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
-    return np.rad2deg(np.arccos(cos))
+    return np.rad2deg(rotation_angle_rad(T, T_ref))
 
 
 def episode_specs(

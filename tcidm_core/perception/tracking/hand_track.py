@@ -18,6 +18,7 @@ import numpy as np
 
 from tcidm_core.camera import PinholeCamera
 from tcidm_core.errors import ToolNotVisibleError
+from tcidm_core.geometry import rotation_angle_rad
 
 SKIN_HSV_LO = (0, 40, 50)
 SKIN_HSV_HI = (25, 200, 255)
@@ -127,7 +128,7 @@ def track_hand_region(
         # A hand moves less than `max_step_m` / `max_step_rad` between frames: a larger jump is a
         # bad RANSAC draw; hold the last pose and fill the gap afterwards.
         dp = np.linalg.norm(M[:3, 3] - T[last, :3, 3])
-        dr = np.arccos(np.clip((np.trace(M[:3, :3] @ T[last, :3, :3].T) - 1) / 2, -1, 1))
+        dr = rotation_angle_rad(M, T[last])
         if dp > max_step_m * (t - last) or dr > max_step_rad * (t - last):
             T[t], valid[t] = T[last], False
             continue

@@ -12,6 +12,7 @@ import numpy as np
 
 from tcidm_core.camera import PinholeCamera
 from tcidm_core.errors import ToolNotVisibleError
+from tcidm_core.geometry import pose_errors
 from tcidm_core.perception.depth.imaging import dilate, erode, sample_at
 from tcidm_core.perception.settings import PerceptionSettings
 from tcidm_core.perception.solve.rigid import (
@@ -592,10 +593,8 @@ def _perturbed(T: np.ndarray, settings: PerceptionSettings) -> Iterator[np.ndarr
 
 def _plausible_step(T_pred: np.ndarray, T: np.ndarray, settings: PerceptionSettings) -> bool:
     """Whether `T` is within one frame's plausible motion of the prediction `T_pred`."""
-    dp = float(np.linalg.norm(T[:3, 3] - T_pred[:3, 3]))
-    R = T_pred[:3, :3].T @ T[:3, :3]
-    angle = float(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)))
-    return dp <= settings.max_step_m and angle <= settings.max_step_rad
+    dp, angle = pose_errors(T_pred, T)
+    return bool(dp <= settings.max_step_m and angle <= settings.max_step_rad)
 
 
 def moving_part_samples(
