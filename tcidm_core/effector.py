@@ -7,7 +7,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from tcidm_core.errors import PlanFormatError, ShapeError
+from tcidm_core.errors import ConfigError, PlanFormatError, ShapeError
 from tcidm_core.validate import as_array
 
 HAND_KEYPOINTS = 21
@@ -113,3 +113,20 @@ def effector_from_json(obj: Any, tool: str) -> EffectorState:
     raise PlanFormatError(
         f"tool {tool!r}: unknown effector type {kind!r}; expected one of {EFFECTOR_TYPES}"
     )
+
+
+def binary_grip(aperture: np.ndarray, close_below: float, open_above: float) -> np.ndarray:
+    """Close (True) from the first frame below `close_below` until the first frame above
+    `open_above` (normalised apertures): hysteresis, so that a noisy estimate near the object's
+    width never drops a grasp. The command of any binary gripper plugin (`BinaryGripTable`)."""
+    if not 0.0 <= close_below <= open_above <= 1.0:
+        raise ConfigError(
+            f"[effector]: need 0 <= close_below <= open_above <= 1, got close_below = "
+            f"{close_below}, open_above = {open_above}"
+        )
+    closed = np.zeros(aperture.shape[0], dtype=bool)
+    state = False
+    for k, a in enumerate(aperture):
+        state = a < close_below if not state else a <= open_above
+        closed[k] = state
+    return closed

@@ -150,8 +150,8 @@ def test_pick_and_place_succeeds_with_the_placo_backend() -> None:
 
 
 def test_binary_grip_holds_through_noise_near_the_object_width_and_releases_when_open() -> None:
+    from tcidm_core.effector import binary_grip
     from tcidm_core.errors import ConfigError
-    from tcidm_plugins.franka_2f85.robot import binary_grip
 
     # open, closing onto a cube (0.59), a noisy estimate up to 0.8 while carrying, then open
     aperture = np.r_[np.ones(5), 0.59, 0.6, 0.72, 0.8, 0.66, 0.75, 0.9, 1.0, 0.69, 1.0]

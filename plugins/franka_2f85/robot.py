@@ -15,6 +15,7 @@ import numpy as np
 import yourdfpy
 
 from tcidm_core.arm_model import add_position_servos
+from tcidm_core.effector import binary_grip
 from tcidm_core.embodiment import Arm, Embodiment
 from tcidm_core.errors import ConfigError
 from tcidm_core.resources import package_path
@@ -66,23 +67,6 @@ def panda_arm_spec(urdf: yourdfpy.URDF, modelname: str) -> mujoco.MjSpec:
         spec, JOINTS, HOME_Q, KP, EFFORT_NM, dampratio=DAMP_RATIO, armature=ARMATURE
     )
     return spec
-
-
-def binary_grip(aperture: np.ndarray, close_below: float, open_above: float) -> np.ndarray:
-    """Close (True) from the first frame below `close_below` until the first frame above
-    `open_above` (normalised apertures): hysteresis, so that a noisy estimate near the object's
-    width never drops a grasp."""
-    if not 0.0 <= close_below <= open_above <= 1.0:
-        raise ConfigError(
-            f"[effector]: need 0 <= close_below <= open_above <= 1, got close_below = "
-            f"{close_below}, open_above = {open_above}"
-        )
-    closed = np.zeros(aperture.shape[0], dtype=bool)
-    state = False
-    for k, a in enumerate(aperture):
-        state = a < close_below if not state else a <= open_above
-        closed[k] = state
-    return closed
 
 
 class FrankaRobotiq(Embodiment):

@@ -14,11 +14,11 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from tcidm_core.effector import binary_grip
 from tcidm_core.embodiment import Arm, Embodiment
 from tcidm_core.errors import ConfigError
 from tcidm_core.ik.base import ArmLimits
 from tcidm_core.tool_plan import ToolPlan
-from tcidm_plugins.franka_2f85.robot import binary_grip
 from tcidm_plugins.sawyer_metaworld import gripper
 from tcidm_plugins.sawyer_metaworld.model import JOINTS, TOOL_BODY, sawyer_spec
 
