@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import copy
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -69,6 +69,9 @@ class EmbodimentConfig:
     effector: dict[str, Any]
     sim: SimSettings
     raw: dict[str, Any] = field(repr=False)
+    aperture_source: Callable[..., Any] | None = field(default=None, repr=False, compare=False)
+    """A plugin's aperture source (`tcidm_register_effector_heads`) when `[effector].source`
+    names one; resolved by `Registry.create`. None: a built-in source."""
 
     @property
     def effector_head(self) -> str:

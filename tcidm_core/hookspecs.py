@@ -26,7 +26,10 @@ def tcidm_register_embodiments(register: Callable[[EmbodimentEntry], None]) -> N
 
 @hookspec
 def tcidm_register_effector_heads(register: Callable[[ComponentEntry], None]) -> None:
-    """Register effector heads (gripper aperture estimators, hand retargeters)."""
+    """Register gripper aperture sources, chosen by `[effector] source = NAME` beside the built-in
+    learned / geometric / fused / scripted: `register(ComponentEntry(name, factory))`, where
+    `factory()` returns a callable `(ApertureInputs) -> (aperture_m (N,), info, warnings)`
+    (`tcidm_core.heads.aperture`); the core times its output by the tool's rests like the rest."""
 
 
 @hookspec

@@ -99,7 +99,23 @@ class Registry:
                 f"config {config.path} is for embodiment {config.name!r}, not {name!r}"
             )
         check_plugin_tables(config, entry.tables)
-        return entry.factory(config)
+        return entry.factory(self._with_aperture_source(config))
+
+    def _with_aperture_source(self, config: EmbodimentConfig) -> EmbodimentConfig:
+        """`config` with the registered aperture source its `[effector].source` names, if any."""
+        import dataclasses
+
+        from tcidm_core.heads.config import SOURCES
+
+        if config.effector_head != "gripper":
+            return config
+        source = config.gripper_head.source
+        if source in SOURCES:
+            return config
+        if source not in self.effector_heads:
+            valid = [*SOURCES, *sorted(self.effector_heads)]
+            raise ConfigError(f"[effector].source: {source!r} is not valid; valid: {valid}")
+        return dataclasses.replace(config, aperture_source=self.effector_heads[source].factory())
 
     def embodiment(self, name: str) -> EmbodimentEntry:
         try:

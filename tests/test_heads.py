@@ -11,11 +11,9 @@ import pytest
 
 from tcidm_core.camera import PinholeCamera
 from tcidm_core.cli import main
-from tcidm_core.config import parse_override
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.errors import CheckpointError, ConfigError, MissingFileError
 from tcidm_core.heads.aperture import load_gripper_head
-from tcidm_core.heads.config import GripperHeadConfig
 from tcidm_core.heads.crop import CropGeometry
 from tcidm_core.heads.dataset import HeadSamples
 from tcidm_core.heads.encoders import HogEncoder
@@ -253,9 +251,8 @@ def test_bad_effector_config_names_the_key_and_lists_valid_values(
     assert main([*argv, "--set", override]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "tcidm: error:" in err
-    keys, value = parse_override(override)
     with pytest.raises(ConfigError, match=message):
-        GripperHeadConfig.from_table({keys[-1]: value})
+        load_registry().create("franka_2f85", overrides=[override])
 
 
 def test_learned_head_with_missing_weights_or_unshipped_encoder_says_what_to_do() -> None:
@@ -364,3 +361,25 @@ def test_hog_encodes_large_sets_in_batches_with_the_same_features() -> None:
     assert whole.shape == (50, HogEncoder(64).dim)
     with pytest.raises(ConfigError, match=r"\(N, 64, 64, 3\)"):
         HogEncoder(64).encode(crops[0])
+
+
+def test_a_plugin_registers_an_aperture_source_chosen_by_config_and_timed_by_the_core() -> None:
+    from types import SimpleNamespace
+
+    from tcidm_core.heads.aperture import ApertureInputs, estimate_aperture
+    from tcidm_core.registry import ComponentEntry
+
+    def half_open(inputs: ApertureInputs) -> tuple[np.ndarray, dict[str, str], list[str]]:
+        stroke = float(inputs.embodiment.gripper_stroke_m(inputs.tool) or 0.0)
+        return np.full(inputs.T_base_tcp.shape[0], 0.5 * stroke), {"model": "half"}, ["half"]
+
+    registry = load_registry()
+    with pytest.raises(ConfigError, match=r"\[effector\]\.source: 'half' is not valid; valid: "):
+        registry.create("franka_2f85", overrides=["effector.source=half"])
+    registry.effector_heads["half"] = ComponentEntry("half", lambda: half_open)
+    franka = registry.create("franka_2f85", overrides=["effector.source=half"])
+    bundle = SimpleNamespace(n_frames=40, fps=30.0)
+    T = np.repeat(np.eye(4)[None], 40, axis=0)
+    state, info, warnings = estimate_aperture(bundle, franka, "gripper", T, np.zeros(40), True)  # type: ignore[arg-type]
+    np.testing.assert_allclose(state.aperture, 0.5)
+    assert info["source"] == "half" and info["model"] == "half" and warnings == ["half"]

@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -20,7 +21,7 @@ import numpy as np
 
 from tcidm_core.effector import GripperState
 from tcidm_core.errors import ConfigError, MissingFileError
-from tcidm_core.heads.config import GripperHeadConfig
+from tcidm_core.heads.config import SOURCES, GripperHeadConfig
 from tcidm_core.heads.fusion import closing_axis_visibility, fuse_apertures
 from tcidm_core.heads.timing import align_to_rest
 
@@ -70,6 +71,20 @@ def load_gripper_head(config: GripperHeadConfig, embodiment: Embodiment, tool: s
     return _load_head(str(path.resolve()), config.encoder, config.checkpoint)
 
 
+@dataclass(frozen=True)
+class ApertureInputs:
+    """What an aperture source reads: the bundle, the robot, the tool's name, its perceived
+    `T_base_tcp` (N, 4, 4; as frame 0's camera sees it), the arm / tool-model fit's opening per
+    frame (m; `fitted_ok`: whether it was measured at every frame)."""
+
+    bundle: PlanBundle
+    embodiment: Embodiment
+    tool: str
+    T_base_tcp: np.ndarray
+    fitted_aperture_m: np.ndarray
+    fitted_ok: bool
+
+
 def estimate_aperture(
     bundle: PlanBundle,
     embodiment: Embodiment,
@@ -89,7 +104,26 @@ def estimate_aperture(
     start = time.perf_counter()
     fitted = np.asarray(fitted_aperture_m, dtype=np.float64)
     fitted_ok = depth_per_frame and fitted.shape == (n,) and bool(np.all(np.isfinite(fitted)))
-    if config.source in ("learned", "fused"):
+    source = embodiment.config.aperture_source
+    if source is None and config.source not in SOURCES:
+        raise ConfigError(
+            f"[effector].source: {config.source!r} is not a built-in source {list(SOURCES)} and "
+            "no plugin's source was resolved for it (build the robot with Registry.create)"
+        )
+    if source is not None:
+        inputs = ApertureInputs(bundle, embodiment, tool, T_base_tcp, fitted, fitted_ok)
+        aperture_m, extra, source_warnings = source(inputs)
+        aperture_m = np.asarray(aperture_m, dtype=np.float64)
+        if aperture_m.shape != (n,) or not np.all(np.isfinite(aperture_m)):
+            raise ConfigError(
+                f"[effector].source {config.source!r}: returned an aperture of shape "
+                f"{aperture_m.shape} (finite: {bool(np.all(np.isfinite(aperture_m)))}); expected "
+                f"({n},) finite metres"
+            )
+        info.update(extra)
+        warnings += list(source_warnings)
+        state = GripperState.from_metres(aperture_m, stroke)
+    elif config.source in ("learned", "fused"):
         head = load_gripper_head(config, embodiment, tool)
         aperture = median5(head.predict(bundle.frames, bundle.camera, T_base_tcp))
         info["weights"] = str(head.path)

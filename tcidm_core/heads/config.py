@@ -36,12 +36,19 @@ class GripperHeadConfig:
     def from_table(cls, table: dict[str, Any]) -> GripperHeadConfig:
         """Validate the head keys of an `[effector]` table (errors name the key and the options)."""
         values: dict[str, str] = {}
-        for key, default in (("source", "learned"), ("encoder", "hog")):
-            value = table.get(key, default)
-            valid = SOURCES if key == "source" else ENCODERS
-            if value not in valid:
-                raise ConfigError(f"[effector].{key}: {value!r} is not valid; valid: {list(valid)}")
-            values[key] = str(value)
+        source = table.get("source", "learned")
+        if not isinstance(source, str) or not source:
+            raise ConfigError(
+                f"[effector].source: {source!r} is not valid; valid: {list(SOURCES)} or a "
+                "source a plugin registers"
+            )
+        values["source"] = source  # a plugin's source is checked by `Registry.create`
+        encoder = table.get("encoder", "hog")
+        if encoder not in ENCODERS:
+            raise ConfigError(
+                f"[effector].encoder: {encoder!r} is not valid; valid: {list(ENCODERS)}"
+            )
+        values["encoder"] = str(encoder)
         for key in ("weights", "checkpoint"):
             value = table.get(key, "")
             if not isinstance(value, str):
