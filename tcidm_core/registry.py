@@ -122,8 +122,10 @@ class Registry:
             return self.embodiments[name]
         except KeyError:
             available = sorted(self.embodiments) or ["(none loaded)"]
+            broken = [f"{r.name!r} ({r.error})" for r in self.plugins if r.error is not None]
+            hint = f"; plugins that failed to load: {'; '.join(broken)}" if broken else ""
             raise UnknownEmbodimentError(
-                f"unknown embodiment {name!r}; available: {', '.join(available)}"
+                f"unknown embodiment {name!r}; available: {', '.join(available)}{hint}"
             ) from None
 
 
@@ -207,10 +209,12 @@ def load_registry(
             record.registered.clear()
             if pm.get_plugin(ep.name) is not None:
                 pm.unregister(name=ep.name)
-            if strict:
-                raise PluginLoadError(
-                    f"plugin {ep.name!r} ({ep.value}) failed: {record.error}"
-                ) from exc
+    failed = [r for r in registry.plugins if r.error is not None]
+    if failed and strict:  # every broken plugin, not only the first
+        raise PluginLoadError(
+            f"{len(failed)} plugin(s) failed: "
+            + "; ".join(f"{r.name!r} ({r.target}): {r.error}" for r in failed)
+        )
     only_missing = sorted(only_set - seen) if only_set is not None else []
     if only_missing and strict:
         raise PluginLoadError(f"{ENV_ONLY} names plugins that are not installed: {only_missing}")

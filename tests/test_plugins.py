@@ -142,3 +142,15 @@ def test_plugin_filter_skips_the_broken_plugin_without_importing_it(
     )
     assert list(_records(proc)) == ["franka_2f85"]
     assert not Path(str(bad_plugin.module_file) + ".imported").exists()
+
+
+def test_asking_for_a_robot_names_the_plugins_that_failed_to_load(bad_plugin: BadPlugin) -> None:
+    proc = _python(
+        bad_plugin,
+        "-c",
+        "from tcidm_core.registry import load_registry; load_registry().create('ghost')",
+    )
+    assert proc.returncode != 0
+    last = proc.stderr.strip().splitlines()[-1]
+    assert "unknown embodiment 'ghost'" in last and "plugins that failed to load" in last
+    assert repr(bad_plugin.name) in last and bad_plugin.error in last
