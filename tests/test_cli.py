@@ -193,3 +193,19 @@ def test_demo_succeeds_and_writes_its_outputs(tmp_path: Path) -> None:
     report = json.loads((out / "report.json").read_text())
     assert report["success"] and report["cube_final_error_m"] < 0.02
     assert (out / "joint_plan.npz").is_file() and (out / "tool_plan.json").is_file()
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["demo", "xylophone", "--size", "foo"],
+        ["render", "--embodiment", "franka_2f85", "--seed", "0", "--out", "x", "--size", "64x"],
+        ["bench", "gripper-head", "--size", "0x48"],
+    ],
+)
+def test_a_bad_size_is_one_line_with_exit_code_2(
+    argv: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "expected WIDTHxHEIGHT in pixels" in err

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from tcidm_core.cli_args import parse_size
 from tcidm_core.demos.melody import Note, load_melody
 from tcidm_core.demos.xylophone_chain import TARGETS, run_xylophone_from_video, xylophone_of
 from tcidm_core.registry import Registry
@@ -32,7 +33,7 @@ def cmd_xylophone(args: argparse.Namespace, registry: Registry, embodiment_name:
         # Cross-embodiment: the plan robot's one tool is played by the tool of the same name.
         tools = list(seen.config.tools)
         notes = tuple(Note(n.time_s, n.note, tools[0]) for n in notes)
-    width, height = (int(v) for v in str(args.size).lower().split("x"))
+    width, height = parse_size(args.size)
     out = Path(args.out if args.out != "tcidm_out/demo" else "tcidm_out/xylophone")
     outcome = run_xylophone_from_video(
         embodiment,
