@@ -31,6 +31,7 @@ from tcidm_core.joint_plan import JointPlan
 from tcidm_core.perception.bundle import load_bundle
 from tcidm_core.perception.pipeline import PerceptionResult, perceive, perception_settings
 from tcidm_core.render.scene import CAMERA
+from tcidm_core.sim.side_by_side import side_by_side
 from tcidm_core.sim.xylophone import Xylophone
 
 TARGETS = {"f1_min": 0.95, "median_onset_error_ms_max": 30.0}
@@ -176,7 +177,13 @@ def run_xylophone_from_video(
     timings["execution"] = time.perf_counter() - start
     score = score_onsets(notes, execution.played)
     if video:
-        side_by_side(bundle_dir / "video.mp4", out / "execution.mp4", out / "side_by_side.mp4")
+        side_by_side(
+            bundle_dir / "video.mp4",
+            out / "execution.mp4",
+            out / "side_by_side.mp4",
+            result.plan.fps,
+            labels=("plan video", "execution (MuJoCo)"),
+        )
     write_timeline(out / "timeline.png", xylo, notes, execution.played, expert_perf.played)
     outcome = XylophoneOutcome(
         tuple(notes),
@@ -191,36 +198,6 @@ def run_xylophone_from_video(
     )
     (out / "report.json").write_text(json.dumps(outcome.report(), indent=2) + "\n")
     return outcome
-
-
-def side_by_side(left: Path, right: Path, out: Path) -> Path:
-    """Two videos next to each other at the left one's height and frame rate."""
-    a, b = cv2.VideoCapture(str(left)), cv2.VideoCapture(str(right))
-    fps = a.get(cv2.CAP_PROP_FPS) or 30.0
-    writer: cv2.VideoWriter | None = None
-    try:
-        while True:
-            ok_a, fa = a.read()
-            ok_b, fb = b.read()
-            if not (ok_a and ok_b):
-                break
-            h = fa.shape[0]
-            fb = cv2.resize(fb, (int(round(fb.shape[1] * h / fb.shape[0])), h))
-            for img, label in ((fa, "plan video"), (fb, "execution (MuJoCo)")):
-                cv2.putText(img, label, (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1)
-            frame = np.hstack([fa, fb])
-            if writer is None:
-                size = (frame.shape[1], frame.shape[0])
-                writer = cv2.VideoWriter(str(out), cv2.VideoWriter.fourcc(*"mp4v"), fps, size)
-            writer.write(frame)
-    finally:
-        a.release()
-        b.release()
-        if writer is not None:
-            writer.release()
-    if writer is None:
-        raise TcidmError(f"side by side: no frames read from {left} and {right}")
-    return out
 
 
 def write_timeline(

@@ -8,8 +8,8 @@ import cv2
 import numpy as np
 
 from tcidm_core.camera import PinholeCamera
-from tcidm_core.errors import TcidmError
 from tcidm_core.perception.pipeline import PerceptionResult
+from tcidm_core.video import Mp4Writer
 
 AXIS_M = 0.05
 AXIS_BGR = ((0, 0, 255), (0, 255, 0), (255, 0, 0))  # x red, y green, z blue
@@ -24,9 +24,7 @@ def write_overlay(
     """Draw every tool's tracks (yellow) and TCP axes on each frame; frames whose pose was not
     measured in one colour by status (`STATUS_BGR`)."""
     n, h, w = frames.shape[:3]
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter.fourcc(*"mp4v"), result.plan.fps, (w, h))
-    if not writer.isOpened():
-        raise TcidmError(f"cannot open {path} for writing")
+    writer = Mp4Writer(path, result.plan.fps)
     for t in range(n):
         img = cv2.cvtColor(frames[t], cv2.COLOR_RGB2BGR)
         label = f"frame {t}"
@@ -45,6 +43,6 @@ def write_overlay(
                     colour = STATUS_BGR.get(state, AXIS_BGR[k])
                     cv2.line(img, o, tuple(int(c) for c in np.round(uv[k + 1])), colour, 2)
         cv2.putText(img, label, (8, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1)
-        writer.write(img)
-    writer.release()
+        writer.write_bgr(img)
+    writer.close()
     return path

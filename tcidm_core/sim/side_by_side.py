@@ -7,7 +7,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from tcidm_core.errors import TcidmError, VideoError
+from tcidm_core.errors import VideoError
+from tcidm_core.video import Mp4Writer
 
 
 def _frames(path: Path) -> list[np.ndarray]:
@@ -44,13 +45,11 @@ def side_by_side(
     h = left[0].shape[0]
     scale = h / right[0].shape[0]
     w_right = int(round(right[0].shape[1] * scale))
-    size = (left[0].shape[1] + w_right, h)
-    writer = cv2.VideoWriter(str(out), cv2.VideoWriter.fourcc(*"mp4v"), fps, size)
-    if not writer.isOpened():
-        raise TcidmError(f"cannot open video file {out} for writing")
-    for k in range(max(len(left), len(right))):
-        a = _label(left[min(k, len(left) - 1)], labels[0])
-        b = cv2.resize(right[min(k, len(right) - 1)], (w_right, h), interpolation=cv2.INTER_AREA)
-        writer.write(np.hstack([a, _label(b, labels[1])]))
-    writer.release()
+    with Mp4Writer(out, fps) as writer:
+        for k in range(max(len(left), len(right))):
+            a = _label(left[min(k, len(left) - 1)], labels[0])
+            b = cv2.resize(
+                right[min(k, len(right) - 1)], (w_right, h), interpolation=cv2.INTER_AREA
+            )
+            writer.write_bgr(np.hstack([a, _label(b, labels[1])]))
     return Path(out)

@@ -4,16 +4,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import cv2
 import mujoco
 import numpy as np
 
 from tcidm_core.config import SimSettings
 from tcidm_core.errors import TcidmError
+from tcidm_core.video import Mp4Writer
 
 
 class VideoWriter:
-    """Renders camera `camera` of `model` at each `add(data)` into an H.264/MPEG-4 MP4 file."""
+    """Renders camera `camera` of `model` at each `add(data)` into an H.264 MP4 file."""
 
     def __init__(
         self, path: Path, model: mujoco.MjModel, sim: SimSettings, camera: str, fps: float
@@ -24,20 +24,14 @@ class VideoWriter:
         self.path = Path(path)
         self.camera = camera
         self.renderer = mujoco.Renderer(model, height=sim.video_height, width=sim.video_width)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        fourcc = cv2.VideoWriter.fourcc(*"mp4v")
-        self.writer = cv2.VideoWriter(
-            str(self.path), fourcc, fps, (sim.video_width, sim.video_height)
-        )
-        if not self.writer.isOpened():
-            raise TcidmError(f"cannot open video file {self.path} for writing")
+        self.writer = Mp4Writer(self.path, fps)
 
     def add(self, data: mujoco.MjData) -> np.ndarray:
         self.renderer.update_scene(data, camera=self.camera)
         rgb = self.renderer.render()
-        self.writer.write(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+        self.writer.write_rgb(rgb)
         return rgb
 
     def close(self) -> None:
-        self.writer.release()
+        self.writer.close()
         self.renderer.close()
