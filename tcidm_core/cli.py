@@ -70,6 +70,7 @@ def cmd_plugins(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    from tcidm_core.collision.check import check_for_report
     from tcidm_core.outdir import staged_output
     from tcidm_core.perception.pipeline import perception_settings
     from tcidm_core.perception.run import is_bundle, run_bundle
@@ -88,6 +89,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         if is_bundle(source) and is_hand_bundle(source):
             joint_plan, perception = run_hand_bundle(source, embodiment, stage)
             report = {**_ik_report(embodiment.name, joint_plan), **perception}
+            report["collisions"] = check_for_report(embodiment, joint_plan)
         elif is_bundle(source):
             settings = perception_settings(embodiment.config.table("perception"))
             result, joint_plan, perception = run_bundle(
@@ -100,6 +102,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             plan.save(stage / "tool_plan.json")
             joint_plan.save(stage / "joint_plan.npz")
             report = _ik_report(embodiment.name, joint_plan)
+            report["collisions"] = check_for_report(embodiment, joint_plan)
         if args.sim:
             from tcidm_core.sim.replay import replay
 
@@ -181,7 +184,29 @@ def _print_ik(report: dict[str, Any], out: Path) -> None:
             )
         if len(bad) > 20:
             print(f"  ... and {len(bad) - 20} more (see report.json)")
+    _print_collisions(report.get("collisions"))
     print(f"outputs written to {out}")
+
+
+def _print_collisions(collisions: dict[str, Any] | None, indent: str = "") -> None:
+    if collisions is None:
+        return
+    hits = collisions["colliding_waypoints"]
+    if not hits:
+        print(
+            f"{indent}collisions: none in {collisions['checked_waypoints']} waypoints "
+            f"(scene: {collisions['scene']['source']}; {collisions['ms']:.0f} ms)"
+        )
+        return
+    print(f"{indent}WARNING: {len(hits)} colliding waypoint(s):")
+    for hit in hits[:10]:
+        pairs = ", ".join(" / ".join(p) for p in hit["pairs"][:3])
+        print(
+            f"{indent}  waypoint {hit['index']} (t={hit['time_s']:.3f} s): {pairs} "
+            f"({hit['penetration_m'] * 1e3:.1f} mm)"
+        )
+    if len(hits) > 10:
+        print(f"{indent}  ... and {len(hits) - 10} more (see report.json)")
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
@@ -201,6 +226,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
+    from tcidm_core.collision.check import check_for_report
     from tcidm_core.demos.pick_place import PickPlaceTask, run_pick_place, run_pick_place_from_video
     from tcidm_core.outdir import staged_output
 
@@ -222,6 +248,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
             outcome = run_pick_place(embodiment, PickPlaceTask(), video_path=video)
             outcome.tool_plan.save(stage / "tool_plan.json")
             outcome.joint_plan.save(stage / "joint_plan.npz")
+            perception["collisions"] = check_for_report(embodiment, outcome.joint_plan)
         else:
             width, height = _size(args.size)
             outcome, perception = run_pick_place_from_video(
@@ -237,14 +264,15 @@ def cmd_demo(args: argparse.Namespace) -> int:
         report["embodiment"] = embodiment.name
         report["ik_backend"] = embodiment.config.ik.backend
         report["source"] = "scripted ToolPlan" if args.scripted else "perceived from the plan video"
-        if perception:
+        if "perception" in perception:
             report["perception"] = perception["perception"]
+        report["collisions"] = perception.get("collisions")
         if video is not None:
             report["sim"]["video"] = str(out / "execution.mp4")
         _write_json(stage / "report.json", report)
     sim = report["sim"]
     print(f"tcidm demo: pick-and-place on {embodiment.name} (IK: {embodiment.config.ik.backend})")
-    if perception:
+    if "perception" in perception:
         p = perception["perception"]
         print(
             f"  video  rendered plan bundle (seed {args.seed}) -> perception "
@@ -263,6 +291,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         f"(max {sim['tracking_pos_err_mm']['max']:.2f}), real-time factor "
         f"{sim['realtime_factor']:.1f}"
     )
+    _print_collisions(report["collisions"], indent="  ")
     print(
         f"  cube   lifted {report['cube_lift_m'] * 100:.1f} cm, final distance to target "
         f"{report['cube_final_error_m'] * 100:.2f} cm (needs <= 2 cm)"
@@ -352,6 +381,14 @@ def _add_embodiment_args(p: argparse.ArgumentParser, default: str | None = None)
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a config key")
 
 
+def _add_collision_flag(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--fail-on-collision",
+        action="store_true",
+        help="a colliding waypoint is an error, exit code 2 (= --set collision.fail=true)",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="tcidm", description=__doc__)
     parser.add_argument("--version", action="version", version=f"tcidm {__version__}")
@@ -376,6 +413,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--q0", help="measured joint state at frame 0, a JSON list (rad)")
     p.add_argument("--sim", action="store_true", help="also replay in MuJoCo (execution.mp4)")
+    _add_collision_flag(p)
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser(
@@ -387,6 +425,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, help="tasks at once (default: every CPU)")
     p.add_argument("--address", help="join this Ray cluster (default: start a local Ray)")
     p.add_argument("--serial", action="store_true", help="run in this process, without Ray")
+    _add_collision_flag(p)
     p.set_defaults(func=cmd_batch)
 
     p = sub.add_parser("replay", help="execute a JointPlan in MuJoCo and report tracking")
@@ -412,6 +451,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scripted", action="store_true", help="skip the video: scripted ToolPlan")
     p.add_argument("--seed", type=int, default=0, help="scene of the rendered plan video")
     p.add_argument("--size", default="640x480", help="plan video size WxH")
+    _add_collision_flag(p)
     p.set_defaults(func=cmd_demo)
 
     p = sub.add_parser(
@@ -585,6 +625,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if getattr(args, "fail_on_collision", False):
+        args.set = [*(args.set or []), "collision.fail=true"]
     try:
         return int(args.func(args))
     except TcidmError as exc:

@@ -2,7 +2,7 @@
 
 Tables: `[embodiment]` (name, plugin-specific keys), `[tools]` (ToolPlan tool -> arm), `[ik]`
 (`IKSettings`), `[effector]` (head and its options), `[sim]`, and plugin-specific tables such as
-`[mount]`. Overrides `--set ik.backend=placo` apply dotted keys on top of the file.
+`[mount]`; `[collision]` (`CollisionSettings`). Overrides `--set ik.backend=placo` apply dotted keys on top of the file.
 """
 
 from __future__ import annotations
@@ -17,9 +17,20 @@ from tcidm_core.errors import ConfigError, MissingFileError
 from tcidm_core.ik.base import IKSettings
 
 if TYPE_CHECKING:
+    from tcidm_core.collision.settings import CollisionSettings
     from tcidm_core.heads.config import GripperHeadConfig
 
-TABLES = ("embodiment", "tools", "ik", "effector", "sim", "mount", "model", "perception")
+TABLES = (
+    "embodiment",
+    "tools",
+    "ik",
+    "effector",
+    "sim",
+    "mount",
+    "model",
+    "perception",
+    "collision",
+)
 EFFECTOR_HEADS = ("gripper", "none", "hand")
 
 
@@ -71,6 +82,13 @@ class EmbodimentConfig:
         from tcidm_core.heads.config import GripperHeadConfig
 
         return GripperHeadConfig.from_table(self.effector)
+
+    @property
+    def collision(self) -> CollisionSettings:
+        """The collision check of emitted plans (`[collision]`)."""
+        from tcidm_core.collision.settings import CollisionSettings
+
+        return CollisionSettings.from_table(self.table("collision"))
 
     def table(self, name: str) -> dict[str, Any]:
         """A plugin-specific table (e.g. `mount`), empty when absent."""
@@ -143,6 +161,9 @@ def config_from_dict(
         from tcidm_core.heads.config import GripperHeadConfig
 
         GripperHeadConfig.from_table(effector)
+    from tcidm_core.collision.settings import CollisionSettings
+
+    CollisionSettings.from_table(raw.get("collision", {}))
     return EmbodimentConfig(
         name=name,
         path=path,

@@ -58,6 +58,10 @@ class PluginLoadError(TcidmError):
     """A plugin failed to import or to register (fatal only in strict mode)."""
 
 
+class CollisionError(TcidmError):
+    """An emitted plan collides (raised only when the collision check is set to fail)."""
+
+
 class IKError(TcidmError):
     """Inverse kinematics could not be set up (not raised for unreachable targets: those are flagged)."""
 

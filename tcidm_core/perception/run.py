@@ -8,9 +8,11 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from tcidm_core.collision.check import check_for_report
+from tcidm_core.collision.frame0 import frame0_scene
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.joint_plan import JointPlan
-from tcidm_core.perception.bundle import load_bundle
+from tcidm_core.perception.bundle import PlanBundle, load_bundle
 from tcidm_core.perception.overlay import write_overlay
 from tcidm_core.perception.pipeline import PerceptionResult, PerceptionSettings, perceive
 from tcidm_core.registry import Registry
@@ -49,6 +51,7 @@ def run_bundle(
     same_robot = seen is target
     q0 = bundle.q0 if same_robot else None
     joint_plan = target.solve(result.plan, q0=q0)
+    collisions = _collisions(bundle, seen, target, result, joint_plan)
     joint_plan.save(stage / "joint_plan.npz")
     if overlay:
         write_overlay(stage / "overlay.mp4", bundle.frames, bundle.camera, result)
@@ -63,6 +66,25 @@ def run_bundle(
             "ik_rot_err_deg_max": float(np.rad2deg(joint_plan.ik_rot_err_rad.max())),
             "unreachable_waypoints": joint_plan.unreachable_waypoints.tolist(),
         },
+        "collisions": collisions,
         "warnings": result.warnings,
     }
     return result, joint_plan, report
+
+
+def _collisions(
+    bundle: PlanBundle,
+    seen: Embodiment,
+    target: Embodiment,
+    result: PerceptionResult,
+    joint_plan: JointPlan,
+) -> dict[str, Any] | None:
+    """The collision check of `joint_plan` against the scene of frame 0, without the robot seen
+    there (at the bundle's q0) and the object its gripper closes on."""
+    settings = target.config.collision
+    if not settings.check:
+        return None
+    scene = frame0_scene(
+        seen, bundle.q0, bundle.depth0_m, bundle.camera, result.plan, settings
+    )
+    return check_for_report(target, joint_plan, scene)

@@ -1,0 +1,6 @@
+"""Collision checks of emitted JointPlans in MuJoCo (docs/design.md §3, `report.json` `collisions`).
+
+`check.check_joint_plan` runs after IK: self-collision, the table, and obstacles seen in frame 0
+(`frame0.frame0_scene`, from the bundle's metric depth and camera calibration); `[collision]`
+settings in `settings.py`. Modules are imported one by one (the config imports `settings`).
+"""

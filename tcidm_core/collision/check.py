@@ -1,0 +1,184 @@
+"""Collision check of a JointPlan in MuJoCo: self-collision, the table and the frame-0 scene.
+
+At every waypoint the arm joints are set to `q[k]` (effector joints stay at the `home` keyframe:
+an open gripper), `mj_forward` runs MuJoCo's own collision detection with the plugin's contype /
+conaffinity, excludes and parent filter, and each contact deeper than `tolerance_m` is flagged
+with its pair of bodies. Contacts inside one effector (the subtree of the tool's body) are the
+effector's own; contacts with the grasped object are counted apart, not flagged.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from tcidm_core.collision.frame0 import Frame0Scene
+from tcidm_core.collision.settings import CollisionSettings
+from tcidm_core.collision.world import (
+    GRASPED_BODY,
+    SCENE_BODY,
+    TABLE_BODY,
+    add_boxes,
+    body_name,
+    robot_data_at,
+    table_box,
+)
+from tcidm_core.embodiment import Embodiment
+from tcidm_core.errors import CollisionError, TcidmError
+from tcidm_core.joint_plan import JointPlan
+
+
+@dataclass(frozen=True)
+class Collision:
+    """One colliding waypoint: its body pairs and the deepest penetration (m)."""
+
+    index: int
+    time_s: float
+    pairs: tuple[tuple[str, str], ...]
+    penetration_m: float
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "index": self.index,
+            "time_s": self.time_s,
+            "pairs": [list(p) for p in self.pairs],
+            "penetration_m": self.penetration_m,
+        }
+
+
+@dataclass(frozen=True)
+class CollisionReport:
+    """The check of one plan: colliding waypoints, waypoints touching the grasped object."""
+
+    waypoints: int
+    collisions: tuple[Collision, ...]
+    grasp_contacts: tuple[int, ...]
+    seconds: float
+    scene: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def colliding_waypoints(self) -> list[int]:
+        return [c.index for c in self.collisions]
+
+    def pair_counts(self) -> dict[str, int]:
+        counts: dict[str, int] = {}
+        for c in self.collisions:
+            for a, b in c.pairs:
+                counts[f"{a} / {b}"] = counts.get(f"{a} / {b}", 0) + 1
+        return counts
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "checked_waypoints": self.waypoints,
+            "colliding_waypoints": [c.to_json() for c in self.collisions],
+            "pairs": self.pair_counts(),
+            "grasp_contact_waypoints": list(self.grasp_contacts),
+            "scene": self.scene,
+            "ms": self.seconds * 1e3,
+        }
+
+    def summary(self) -> str:
+        """One line: how many waypoints collide, the first one and its pairs."""
+        if not self.collisions:
+            return f"no collision in {self.waypoints} waypoints"
+        first = self.collisions[0]
+        pairs = ", ".join(f"{a} / {b}" for a, b in first.pairs[:3])
+        return (
+            f"{len(self.collisions)} of {self.waypoints} waypoints collide; first waypoint "
+            f"{first.index} (t = {first.time_s:.3f} s): {pairs} "
+            f"({first.penetration_m * 1e3:.1f} mm deep)"
+        )
+
+
+def effector_bodies(embodiment: Embodiment, model: mujoco.MjModel) -> np.ndarray:
+    """Per body, the index of the effector subtree it belongs to (-1: none)."""
+    owner = np.full(model.nbody, -1)
+    for k, tool in enumerate(embodiment.config.tools):
+        try:
+            root = model.body(embodiment.tool_body(tool)).id
+        except (TcidmError, KeyError):
+            continue
+        for b in range(model.nbody):
+            a = b
+            while a != 0 and a != root:
+                a = int(model.body_parentid[a])
+            if a == root:
+                owner[b] = k
+    return owner
+
+
+def check_joint_plan(
+    embodiment: Embodiment,
+    plan: JointPlan,
+    scene: Frame0Scene | None = None,
+    settings: CollisionSettings | None = None,
+) -> CollisionReport:
+    """Check every waypoint of `plan` on `embodiment` against itself, the table and `scene`."""
+    settings = settings or CollisionSettings()
+    start = time.perf_counter()
+    plan.require_joints(embodiment.joint_names)
+    spec = embodiment.robot_spec()
+    add_boxes(spec, TABLE_BODY, table_box())
+    if scene is not None:
+        if len(scene.obstacles):
+            add_boxes(spec, SCENE_BODY, scene.obstacles)
+        if len(scene.grasped):
+            add_boxes(spec, GRASPED_BODY, scene.grasped)
+    model = spec.compile()
+    data, qadr = robot_data_at(model, plan.joint_names)
+    owner = effector_bodies(embodiment, model)
+    grasped = model.body(GRASPED_BODY).id if scene is not None and len(scene.grasped) else -1
+    collisions: list[Collision] = []
+    touching: list[int] = []
+    for k in range(plan.n_waypoints):
+        data.qpos[qadr] = plan.q[k]
+        mujoco.mj_forward(model, data)
+        pairs: dict[tuple[str, str], float] = {}
+        touches = False
+        for contact in data.contact[: data.ncon]:
+            if contact.dist >= -settings.tolerance_m:
+                continue
+            b1, b2 = (int(model.geom_bodyid[g]) for g in (contact.geom1, contact.geom2))
+            if owner[b1] >= 0 and owner[b1] == owner[b2]:
+                continue
+            if grasped in (b1, b2):
+                touches = True
+                continue
+            n1, n2 = body_name(model, contact.geom1), body_name(model, contact.geom2)
+            pair = (n1, n2) if n1 <= n2 else (n2, n1)
+            pairs[pair] = max(pairs.get(pair, 0.0), -float(contact.dist))
+        if touches:
+            touching.append(k)
+        if pairs:
+            depth = max(pairs.values())
+            collisions.append(Collision(k, float(plan.times[k]), tuple(sorted(pairs)), depth))
+    stats = dict(scene.stats) if scene is not None else {"source": "none (self and table only)"}
+    return CollisionReport(
+        plan.n_waypoints, tuple(collisions), tuple(touching), time.perf_counter() - start, stats
+    )
+
+
+def enforce(report: CollisionReport, what: str = "joint plan") -> None:
+    """Raise `CollisionError` (one line) when `report` has a colliding waypoint."""
+    if report.collisions:
+        raise CollisionError(
+            f"{what}: {report.summary()}; expected none (collision.fail / --fail-on-collision)"
+        )
+
+
+def check_for_report(
+    embodiment: Embodiment, plan: JointPlan, scene: Frame0Scene | None = None
+) -> dict[str, Any] | None:
+    """The `collisions` entry of `report.json` per the embodiment's `[collision]` settings (None
+    when `check = false`); raises `CollisionError` when a waypoint collides and `fail = true`."""
+    settings = embodiment.config.collision
+    if not settings.check:
+        return None
+    report = check_joint_plan(embodiment, plan, scene, settings)
+    if settings.fail:
+        enforce(report)
+    return report.to_json()

@@ -1,0 +1,137 @@
+"""Obstacles seen in frame 0: the bundle's metric depth back-projected into the base frame.
+
+Pixels -> base-frame points (`T_base_camera`, `K`) -> points within reach and above the table ->
+voxels -> minus the seen robot (voxels within `robot_margin_m` of its geoms at `q0`, found by
+MuJoCo's collision detection with that margin) -> minus the object to be grasped (voxels near the
+TCP where the gripper closes, kept apart so that contacts with it are counted, not flagged) ->
+columns standing on the table plane.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from tcidm_core.camera import PinholeCamera
+from tcidm_core.collision.obstacles import Boxes, cell_boxes, columns, near_any, voxel_cells
+from tcidm_core.collision.settings import CollisionSettings
+from tcidm_core.collision.world import add_boxes, robot_data_at
+from tcidm_core.effector import GripperState
+from tcidm_core.embodiment import Embodiment
+from tcidm_core.errors import DepthError
+from tcidm_core.tool_plan import ToolPlan
+
+CANDIDATES_BODY = "frame0_candidates"
+
+
+@dataclass(frozen=True)
+class Frame0Scene:
+    """What frame 0 shows around the robot, as boxes: obstacles, and the object to be grasped."""
+
+    obstacles: Boxes
+    grasped: Boxes
+    stats: dict[str, Any]
+
+
+def depth_points(depth0_m: np.ndarray, camera: PinholeCamera) -> np.ndarray:
+    """Base-frame points (N, 3) of the valid (finite, > 0) pixels of a metric z-depth map."""
+    if depth0_m.shape != (camera.height, camera.width):
+        raise DepthError(
+            f"depth0: shape {depth0_m.shape}, expected (height, width) = "
+            f"({camera.height}, {camera.width}) of the camera"
+        )
+    v, u = np.nonzero(np.isfinite(depth0_m) & (depth0_m > 0))
+    uv = np.column_stack([u, v]).astype(np.float64)
+    return camera.to_base(camera.backproject(uv, depth0_m[v, u].astype(np.float64)))
+
+
+def grasp_points(plan: ToolPlan, grasp_below: float) -> np.ndarray:
+    """TCP positions (K, 3) at the frames where a gripper's normalised aperture falls below
+    `grasp_below` (where it closes on the object)."""
+    found = []
+    for track in plan.tools:
+        if not isinstance(track.effector, GripperState):
+            continue
+        closed = track.effector.aperture < grasp_below
+        onsets = np.flatnonzero(closed & ~np.concatenate([[False], closed[:-1]]))
+        found += [track.T_base_tcp[k, :3, 3] for k in onsets]
+    return np.array(found).reshape(-1, 3)
+
+
+def robot_cells(
+    embodiment: Embodiment, q0: np.ndarray, cells: np.ndarray, settings: CollisionSettings
+) -> np.ndarray:
+    """Boolean (M,): cell m lies within `robot_margin_m` of a robot geom at `q0`.
+
+    Distances come from `mj_geomDistance` (MuJoCo's own narrow phase): contacts would miss the
+    base link, as MuJoCo never collides two static bodies."""
+    if cells.shape[0] == 0:
+        return np.zeros(0, dtype=bool)
+    spec = embodiment.robot_spec()
+    add_boxes(spec, CANDIDATES_BODY, cell_boxes(cells, settings.voxel_m))
+    model = spec.compile()
+    data, qadr = robot_data_at(model, embodiment.joint_names)
+    data.qpos[qadr] = q0
+    mujoco.mj_forward(model, data)
+    body = model.body(CANDIDATES_BODY).id
+    first = int(model.body_geomadr[body])
+    candidates = np.arange(first, first + cells.shape[0])
+    robot = np.flatnonzero(
+        (model.geom_bodyid != body) & ((model.geom_contype | model.geom_conaffinity) != 0)
+    )
+    robot = robot[model.geom_bodyid[robot] != 0]
+    margin = settings.robot_margin_m
+    gap = np.linalg.norm(
+        data.geom_xpos[candidates][:, None, :] - data.geom_xpos[robot][None, :, :], axis=2
+    ) - (model.geom_rbound[candidates][:, None] + model.geom_rbound[robot][None, :])
+    hit = np.zeros(cells.shape[0], dtype=bool)
+    for i, j in zip(*np.nonzero(gap < margin), strict=True):
+        if hit[i]:
+            continue
+        dist = mujoco.mj_geomDistance(model, data, int(candidates[i]), int(robot[j]), margin, None)
+        hit[i] = dist < margin
+    return hit
+
+
+def frame0_scene(
+    seen: Embodiment,
+    q0: np.ndarray | None,
+    depth0_m: np.ndarray,
+    camera: PinholeCamera,
+    plan: ToolPlan | None,
+    settings: CollisionSettings,
+) -> Frame0Scene:
+    """Obstacles from frame-0 depth, without the seen robot (at `q0`, when known) and without the
+    object the `plan`'s gripper closes on."""
+    points = depth_points(depth0_m, camera)
+    keep = (np.linalg.norm(points, axis=1) <= settings.reach_m) & (
+        points[:, 2] >= settings.table_clearance_m
+    )
+    cells = voxel_cells(points[keep], settings.voxel_m, settings.min_points)
+    robot = (
+        robot_cells(seen, q0, cells, settings)
+        if q0 is not None
+        else np.zeros(cells.shape[0], dtype=bool)
+    )
+    grasps = grasp_points(plan, settings.grasp_below) if plan is not None else np.zeros((0, 3))
+    grasped = near_any(cells, settings.voxel_m, grasps, settings.object_radius_m) & ~robot
+    scene = ~robot & ~grasped
+    stats = {
+        "source": "frame-0 depth",
+        "points": int(points.shape[0]),
+        "points_in_reach": int(keep.sum()),
+        "voxel_m": settings.voxel_m,
+        "voxels": int(cells.shape[0]),
+        "robot_voxels": int(robot.sum()),
+        "grasped_voxels": int(grasped.sum()),
+        "obstacle_voxels": int(scene.sum()),
+        "grasp_points_m": grasps.tolist(),
+    }
+    return Frame0Scene(
+        obstacles=columns(cells[scene], settings.voxel_m),
+        grasped=columns(cells[grasped], settings.voxel_m),
+        stats=stats,
+    )
