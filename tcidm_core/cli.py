@@ -334,7 +334,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     out = render_bundle(embodiment, Path(args.out), options, progress=True)
     elapsed = time.perf_counter() - start
-    with np.load(out / FILENAME) as gt:
+    with np.load(out / FILENAME, allow_pickle=False) as gt:
         frames = int(gt["times"].shape[0])
     print(
         f"tcidm render: {frames} frames of {width}x{height} ({embodiment.name}, seed {args.seed}) "

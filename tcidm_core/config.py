@@ -32,6 +32,8 @@ TABLES = (
     "collision",
 )
 EFFECTOR_HEADS = ("gripper", "none", "hand")
+CODE_KEYS = ("plugin", "plugins", "module", "modules", "entry_point", "entry_points", "import")
+"""Keys that would name code to import: refused, plugins load only through entry points."""
 
 
 @dataclass(frozen=True)
@@ -124,6 +126,20 @@ def load_config(path: Path, overrides: list[str] | None = None) -> EmbodimentCon
     return config_from_dict(raw, path, overrides)
 
 
+def _refuse_code(table: dict[str, Any], where: str) -> None:
+    """A `ConfigError` for any key (at any depth) that names code to import."""
+    for key, value in table.items():
+        name = f"{where}.{key}" if where else f"[{key}]"
+        if key in CODE_KEYS:
+            raise ConfigError(
+                f"{name} = {value!r}: a config cannot name code to import; plugins load only "
+                "through the 'tcidm' entry-point group (install the package, then name its "
+                "embodiment in [embodiment].name)"
+            )
+        if isinstance(value, dict):
+            _refuse_code(value, name)
+
+
 def config_from_dict(
     raw: dict[str, Any], path: Path | None = None, overrides: list[str] | None = None
 ) -> EmbodimentConfig:
@@ -139,6 +155,7 @@ def config_from_dict(
     unknown = sorted(set(raw) - set(TABLES))
     if unknown:
         raise ConfigError(f"unknown table(s) {unknown}; valid tables are {list(TABLES)}")
+    _refuse_code(raw, "")
     for name in TABLES:
         if name in raw and not isinstance(raw[name], dict):
             raise ConfigError(f"[{name}] must be a table, got {raw[name]!r}")

@@ -40,8 +40,8 @@ def test_frame0_wrist_pose_comes_from_the_landmarks_and_depth_not_from_meta(
     camera = PinholeCamera(
         cam["width"], cam["height"], np.array(cam["K"]), np.array(cam["T_base_camera"])
     )
-    gt = np.load(bundle / "ground_truth.npz")
-    depth0 = np.load(bundle / "depth0.npy")
+    gt = np.load(bundle / "ground_truth.npz", allow_pickle=False)
+    depth0 = np.load(bundle / "depth0.npy", allow_pickle=False)
     px, _ = camera.project(gt["keypoints_base"][0])
     rng = np.random.default_rng(0)
     noisy_px = px + rng.normal(0.0, 1.0, px.shape)  # a detector's pixel noise
@@ -56,7 +56,7 @@ def test_rendered_hand_is_skin_segmented_and_tcidm_run_retargets_it(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     bundle = render_hand_bundle("ball", tmp_path / "b", 160, 120)
-    gt = np.load(bundle / "ground_truth.npz")
+    gt = np.load(bundle / "ground_truth.npz", allow_pickle=False)
     assert gt["keypoints"].shape[1:] == (21, 3)
     # The base-frame keypoint sites of the MJCF hand, in its wrist frame, are the model's.
     T = human.wrist_frame(gt["keypoints_base"][0])
@@ -77,7 +77,7 @@ def test_rendered_hand_is_skin_segmented_and_tcidm_run_retargets_it(
     assert main([*args, "--out", str(out)]) == 0
     plan = ToolPlan.load(out / "tool_plan.json")
     assert plan.tools[0].effector.type == "hand" and plan.n_frames == len(gt["times"])
-    with np.load(out / "joint_plan.npz") as jp:
+    with np.load(out / "joint_plan.npz", allow_pickle=False) as jp:
         assert list(jp["actuator_names"]) == [
             "hand/thumb_flex", "hand/thumb_rotation", "hand/index", "hand/middle", "hand/ring",
             "hand/pinky",

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-KP = np.load(Path(__file__).with_name("kp.npy"))
+KP = np.load(Path(__file__).with_name("kp.npy"), allow_pickle=False)
 
 
 class Model(torch.nn.Module):

@@ -155,7 +155,7 @@ def test_joint_plan_round_trips_through_npz(tmp_path: Path) -> None:
     back = JointPlan.load(plan.save(tmp_path))
     assert back.joint_names == plan.joint_names and back.actuator_names == plan.actuator_names
     np.testing.assert_array_equal(back.q, plan.q)
-    with np.load(tmp_path / "joint_plan.npz") as npz:
+    with np.load(tmp_path / "joint_plan.npz", allow_pickle=False) as npz:
         assert set(npz.files) == {
             "times",
             "q",

@@ -183,7 +183,7 @@ def test_a_rendered_disparity_bundle_loads_and_says_what_its_depth_is(tmp_path: 
     assert np.all(np.isfinite(bundle.relative_depth))
     holes = bundle.relative_depth == 0
     assert 0 < holes.mean() < 0.01
-    with np.load(tmp_path / "b" / "ground_truth.npz") as gt:
+    with np.load(tmp_path / "b" / "ground_truth.npz", allow_pickle=False) as gt:
         depth = gt["depth"][2].astype(np.float64)
     kernel = np.ones((5, 5), np.uint8)
     smooth = cv2.dilate(depth, kernel) - cv2.erode(depth, kernel) < 0.02 * depth

@@ -92,12 +92,14 @@ def test_bundle_has_every_file_with_the_contract_shapes(occluded: Path, franka: 
     assert np.array(meta["T_base_tcp0"]).shape == (4, 4)  # one tool: a plain 4x4
     assert set(meta["effector0"]) == {"aperture"} and 0.0 <= meta["effector0"]["aperture"] <= 1.0
 
-    depth0 = np.load(occluded / "depth0.npy")
+    depth0 = np.load(occluded / "depth0.npy", allow_pickle=False)
     assert depth0.dtype == np.float32 and depth0.shape == (240, 320)
     assert (depth0 == 0).any() and 0.2 < depth0[depth0 > 0].min() < depth0.max() < 4.0
     rel = sorted((occluded / "depth").glob("*.npy"))
     assert [p.name for p in rel] == [f"{k:06d}.npy" for k in range(N_FRAMES)]
-    assert np.load(rel[0]).dtype == np.float32 and np.load(rel[0]).shape == (240, 320)
+    assert np.load(rel[0], allow_pickle=False).dtype == np.float32 and np.load(
+        rel[0], allow_pickle=False
+    ).shape == (240, 320)
 
     gt = GroundTruth.load(occluded)
     assert gt.n_frames == N_FRAMES and gt.tool == "gripper"
@@ -130,7 +132,7 @@ def test_meta_camera_projects_the_true_tcp_onto_the_drawn_gripper(occluded: Path
     assert np.hypot(us - uv[0], vs - uv[1]).min() < 15.0
     # Every gripper pixel, lifted with depth0 and moved into the true TCP frame, lies on the
     # 2F-85: within its bounding box, the coupling face 0.131 m above the TCP.
-    depth0 = np.load(occluded / "depth0.npy")
+    depth0 = np.load(occluded / "depth0.npy", allow_pickle=False)
     inner = cv2.erode(mask.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
     vs, us = np.nonzero(inner)
     p_base = camera.to_base(
@@ -149,7 +151,7 @@ def test_depth0_is_metric_z_depth_of_the_table_plane(occluded: Path) -> None:
     """Table pixels: depth0 equals the z-depth of the plane z = 0 seen through K, T_base_camera
     (mm); a ray length instead of z-depth would be off by centimetres away from the centre."""
     camera = _camera(_meta(occluded))
-    depth0 = np.load(occluded / "depth0.npy")
+    depth0 = np.load(occluded / "depth0.npy", allow_pickle=False)
     v, u = np.mgrid[0:240, 0:320]
     rays = np.column_stack(
         [
@@ -192,7 +194,7 @@ def test_relative_depth_is_affine_per_frame_and_flickers_as_configured(occluded:
     scales, residuals = [], []
     for k in range(gt.n_frames):
         depth = gt.depth[k]
-        rel = np.load(occluded / "depth" / f"{k:06d}.npy")
+        rel = np.load(occluded / "depth" / f"{k:06d}.npy", allow_pickle=False)
         # Away from depth edges (the blur smears across them) the map is affine in depth.
         smooth = (cv2.dilate(depth, kernel) - cv2.erode(depth, kernel)) < 0.01
         valid = (depth > 0) & smooth
@@ -257,11 +259,16 @@ def test_same_seed_renders_identical_meta_and_ground_truth(
     a = render_bundle(franka, tmp_path / "a", options)
     b = render_bundle(franka, tmp_path / "b", options)
     assert (a / "meta.json").read_text() == (b / "meta.json").read_text()
-    with np.load(a / "ground_truth.npz") as za, np.load(b / "ground_truth.npz") as zb:
+    with (
+        np.load(a / "ground_truth.npz", allow_pickle=False) as za,
+        np.load(b / "ground_truth.npz", allow_pickle=False) as zb,
+    ):
         assert za.files == zb.files
         for key in za.files:
             np.testing.assert_array_equal(za[key], zb[key], err_msg=key)
-    np.testing.assert_array_equal(np.load(a / "depth0.npy"), np.load(b / "depth0.npy"))
+    np.testing.assert_array_equal(
+        np.load(a / "depth0.npy", allow_pickle=False), np.load(b / "depth0.npy", allow_pickle=False)
+    )
 
 
 def test_replay_calls_observers_at_every_waypoint(franka: Embodiment) -> None:

@@ -143,7 +143,7 @@ def test_forced_options_take_effect_and_keep_the_seeds_camera_and_motion(
 def test_demo_scene_is_the_one_before_the_randomized_family(
     franka: Embodiment, tmp_path: Path
 ) -> None:
-    ref = np.load(REFERENCE)
+    ref = np.load(REFERENCE, allow_pickle=False)
     options = RenderOptions(**json.loads(str(ref["options"])), occluder=True)
     bundle = render_bundle(franka, tmp_path / "demo", options)
     gt = GroundTruth.load(bundle)
@@ -154,7 +154,9 @@ def test_demo_scene_is_the_one_before_the_randomized_family(
     _assert_contains(meta, ref_meta, "meta")
     np.testing.assert_allclose(gt.q, ref["q"], atol=1e-9)
     np.testing.assert_allclose(gt.T_base_tcp, ref["T_base_tcp"], atol=1e-9)
-    np.testing.assert_allclose(np.load(bundle / "depth0.npy"), ref["depth0"], atol=1e-4)
+    np.testing.assert_allclose(
+        np.load(bundle / "depth0.npy", allow_pickle=False), ref["depth0"], atol=1e-4
+    )
     cap = cv2.VideoCapture(str(bundle / "video.mp4"))
     ok, frame0 = cap.read()
     cap.release()

@@ -53,13 +53,13 @@ def columns(cells: np.ndarray, voxel_m: float, floor_z_m: float = 0.0) -> Boxes:
     keep = top_m > floor_z_m
     xy, top_m = xy[keep], top_m[keep]
     centres = np.column_stack([(xy + 0.5) * voxel_m, (top_m + floor_z_m) / 2])
-    half = np.column_stack(
-        [np.full((xy.shape[0], 2), voxel_m / 2), (top_m - floor_z_m) / 2]
-    )
+    half = np.column_stack([np.full((xy.shape[0], 2), voxel_m / 2), (top_m - floor_z_m) / 2])
     return Boxes(centres, half)
 
 
-def near_any(cells: np.ndarray, voxel_m: float, points_m: np.ndarray, radius_m: float) -> np.ndarray:
+def near_any(
+    cells: np.ndarray, voxel_m: float, points_m: np.ndarray, radius_m: float
+) -> np.ndarray:
     """Boolean (M,): the centre of cell m lies within `radius_m` of one of `points_m` (K, 3)."""
     if cells.shape[0] == 0 or points_m.shape[0] == 0:
         return np.zeros(cells.shape[0], dtype=bool)

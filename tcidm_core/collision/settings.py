@@ -54,9 +54,7 @@ class CollisionSettings:
                         f"[collision].{key}: expected a positive integer, got {value!r}"
                     )
             elif isinstance(value, bool) or not isinstance(value, (int, float)) or value < 0:
-                raise ConfigError(
-                    f"[collision].{key}: expected a number >= 0, got {value!r}"
-                )
+                raise ConfigError(f"[collision].{key}: expected a number >= 0, got {value!r}")
             values[key] = float(value) if kind is float else value
         settings = cls(**values)
         if settings.voxel_m <= 0:

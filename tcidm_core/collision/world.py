@@ -51,7 +51,9 @@ def table_box() -> Boxes:
     )
 
 
-def robot_data_at(model: mujoco.MjModel, joint_names: tuple[str, ...]) -> tuple[mujoco.MjData, np.ndarray]:
+def robot_data_at(
+    model: mujoco.MjModel, joint_names: tuple[str, ...]
+) -> tuple[mujoco.MjData, np.ndarray]:
     """Data at the model's `home` keyframe (effector joints stay there) and the qpos addresses of
     `joint_names`."""
     data = mujoco.MjData(model)

@@ -267,7 +267,7 @@ def run_hand_task(
     out = Path(out)
     bundle = render_hand_bundle(task_name, out / "bundle", width, height)
     plan, perception = perceive_hand(bundle, keypoints)
-    with np.load(bundle / "ground_truth.npz") as gt:
+    with np.load(bundle / "ground_truth.npz", allow_pickle=False) as gt:
         T_gt = gt["T_base_tcp"]
     wrist_err = np.linalg.norm(plan.tools[0].T_base_tcp[:, :3, 3] - T_gt[:, :3, 3], axis=1)
     joint_plan = embodiment.solve(plan, q0=start_configuration(embodiment, plan))

@@ -107,7 +107,7 @@ class XylophoneOutcome:
 
 def _gt_errors(bundle: Path, result: PerceptionResult) -> dict[str, dict[str, float]]:
     """Perceived vs rendered TCP positions (mm): mean, max per tool."""
-    gt = np.load(bundle / "ground_truth.npz")
+    gt = np.load(bundle / "ground_truth.npz", allow_pickle=False)
     errors = {}
     for track in result.plan.tools:
         key = f"T_base_tcp/{track.name}"

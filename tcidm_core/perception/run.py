@@ -84,7 +84,5 @@ def _collisions(
     settings = target.config.collision
     if not settings.check:
         return None
-    scene = frame0_scene(
-        seen, bundle.q0, bundle.depth0_m, bundle.camera, result.plan, settings
-    )
+    scene = frame0_scene(seen, bundle.q0, bundle.depth0_m, bundle.camera, result.plan, settings)
     return check_for_report(target, joint_plan, scene)

@@ -81,7 +81,7 @@ class GroundTruth:
             path = path / FILENAME
         if not path.is_file():
             raise MissingFileError(f"ground truth not found: {path}")
-        with np.load(path) as z:
+        with np.load(path, allow_pickle=False) as z:
             optional = {
                 k: z[k] for k in ("tool_mask", "depth", "rel_scale", "rel_shift") if k in z.files
             }

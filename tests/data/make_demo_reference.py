@@ -38,7 +38,7 @@ def main(out: Path) -> None:
             options=json.dumps(OPTIONS),
             scene=json.dumps(gt.scene, sort_keys=True),
             meta=json.dumps(meta, sort_keys=True),
-            depth0=np.load(bundle / "depth0.npy"),
+            depth0=np.load(bundle / "depth0.npy", allow_pickle=False),
             frame0_bgr=frame0,
             q=gt.q,
             T_base_tcp=gt.T_base_tcp,

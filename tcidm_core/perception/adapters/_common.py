@@ -118,8 +118,7 @@ def import_external(module: str, model: str, package: str, repo: str) -> ModuleT
     except ImportError as exc:
         raise MissingDependencyError(
             f"{model} needs the module {module!r} ({exc}); install {package} from {repo} "
-            "(clone it and `pip install -e .`, or put its root on PYTHONPATH), or set the "
-            "adapter's module option to where your copy lives"
+            "(clone it and `pip install -e .`, or put its root on PYTHONPATH)"
         ) from exc
 
 

@@ -1,7 +1,9 @@
 """Plugin `pretrained`: registers the pretrained-model adapters as perception backends.
 
 Importing this module imports neither torch nor transformers: each factory imports its adapter
-when it is called. Options are the adapter's keywords; `checkpoint` is always a local path.
+when it is called. Options are the adapter's keywords; `checkpoint` is always a local path. The
+modules of the user's model code are the upstream packages' own: a config cannot name the code
+to import (plugins and backends load only through entry points).
 """
 
 from __future__ import annotations
@@ -25,22 +27,18 @@ def sam3(checkpoint: PathLike, device: str = "cpu") -> Any:
 def cotracker3(
     checkpoint: PathLike,
     device: str = "cpu",
-    module: str = "cotracker.predictor",
     offline: bool = True,
     window_len: int = 60,
 ) -> Any:
     from tcidm_core.perception.adapters.external import CoTracker3Tracker
 
-    return CoTracker3Tracker(checkpoint, device, module, offline, window_len)
+    return CoTracker3Tracker(checkpoint, device, offline=offline, window_len=window_len)
 
 
 def spatialtrackerv2(
     checkpoint: PathLike,
     front_checkpoint: PathLike | None = None,
     device: str = "cpu",
-    module: str = "models.SpaTrackV2.models.predictor",
-    front_module: str = "models.SpaTrackV2.models.vggt4track.models.vggt_moe",
-    front_preprocess_module: str = "models.SpaTrackV2.models.vggt4track.utils.load_fn",
     vo_points: int = 756,
     visibility_threshold: float = 0.5,
 ) -> Any:
@@ -50,11 +48,8 @@ def spatialtrackerv2(
         checkpoint,
         front_checkpoint,
         device,
-        module,
-        front_module,
-        front_preprocess_module,
-        vo_points,
-        visibility_threshold,
+        vo_points=vo_points,
+        visibility_threshold=visibility_threshold,
     )
 
 
@@ -67,13 +62,11 @@ def depth_anything(checkpoint: PathLike, device: str = "cpu") -> Any:
 def vggt(
     checkpoint: PathLike,
     device: str = "cpu",
-    module: str = "vggt.models.vggt",
-    pose_module: str = "vggt.utils.pose_enc",
     resolution: int = 518,
 ) -> Any:
     from tcidm_core.perception.adapters.external import VggtReconstructor
 
-    return VggtReconstructor(checkpoint, device, module, pose_module, resolution)
+    return VggtReconstructor(checkpoint, device, resolution=resolution)
 
 
 def dinov3(

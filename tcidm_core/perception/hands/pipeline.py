@@ -92,7 +92,7 @@ def perceive_hand(bundle: Path, keypoints: str = "auto") -> tuple[ToolPlan, dict
     bundle = Path(bundle)
     meta = json.loads((bundle / "meta.json").read_text())
     frames = read_frames(bundle)
-    depth0 = np.load(bundle / "depth0.npy")
+    depth0 = np.load(bundle / "depth0.npy", allow_pickle=False)
     cam = meta["camera"]
     camera = PinholeCamera(
         cam["width"], cam["height"], np.array(cam["K"]), np.array(cam["T_base_camera"])
@@ -104,7 +104,7 @@ def perceive_hand(bundle: Path, keypoints: str = "auto") -> tuple[ToolPlan, dict
         source = "mediapipe" if mediapipe_available() or not gt_path.is_file() else "ground_truth"
     kp_gt = None
     if gt_path.is_file():
-        with np.load(gt_path) as gt:
+        with np.load(gt_path, allow_pickle=False) as gt:
             kp_gt = gt["keypoints"]
     detected = len(frames)
     first_px = None
@@ -117,7 +117,9 @@ def perceive_hand(bundle: Path, keypoints: str = "auto") -> tuple[ToolPlan, dict
         )
     else:
         kp = kp_gt
-        with np.load(gt_path) as gt:  # a perfect 2D detector at frame 0: the true landmarks
+        with np.load(
+            gt_path, allow_pickle=False
+        ) as gt:  # a perfect 2D detector at frame 0: the true landmarks
             first_px, _ = camera.project(gt["keypoints_base"][0])
     tcp0 = meta.get("T_base_tcp0", {}).get("hand")
     if tcp0 is not None:
