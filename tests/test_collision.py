@@ -8,6 +8,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from depth_render import render_depth0
 
 from tcidm_core.camera import PinholeCamera
 from tcidm_core.cli import main
@@ -23,8 +24,6 @@ from tcidm_core.perception.bundle import load_bundle
 from tcidm_core.registry import load_registry
 from tcidm_core.sim.scene import Box
 from tcidm_core.tool_plan import ToolPlan
-
-from depth_render import render_depth0
 
 R_TOP_DOWN = np.diag([1.0, -1.0, -1.0])
 STROKE_M = 0.085

@@ -36,6 +36,8 @@ def test_pick_and_place_from_the_plan_video_succeeds_in_simulation(
         > 0.9 * outcome.joint_plan.n_waypoints
     )
     assert report["perception"]["effector_heads"]["gripper"]["source"] == "fused"
+    collisions = report["collisions"]  # the frame-0 scene: only the grasped cube is touched
+    assert collisions["colliding_waypoints"] == [] and collisions["grasp_contact_waypoints"]
     for name in ("tool_plan.json", "joint_plan.npz", "overlay.mp4", "bundle/meta.json"):
         assert (tmp_path / name).is_file(), name
     side = cv2.VideoCapture(str(tmp_path / "side_by_side.mp4"))

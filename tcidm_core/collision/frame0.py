@@ -48,16 +48,37 @@ def depth_points(depth0_m: np.ndarray, camera: PinholeCamera) -> np.ndarray:
     return camera.to_base(camera.backproject(uv, depth0_m[v, u].astype(np.float64)))
 
 
-def grasp_points(plan: ToolPlan, grasp_below: float) -> np.ndarray:
-    """TCP positions (K, 3) at the frames where a gripper's normalised aperture falls below
-    `grasp_below` (where it closes on the object)."""
+def closing_onsets(aperture: np.ndarray, drop: float) -> list[int]:
+    """Frames where a normalised aperture has fallen `drop` below its peak since it last opened
+    (a gripper closing on an object stops at the object's width, not at 0)."""
+    onsets: list[int] = []
+    closed, peak, trough = False, float(aperture[0]), float(aperture[0])
+    for k, a in enumerate(aperture.tolist()):
+        if not closed:
+            peak = max(peak, a)
+            if a <= peak - drop:
+                closed, trough = True, a
+                onsets.append(k)
+        else:
+            trough = min(trough, a)
+            if a >= trough + drop:
+                closed, peak = False, a
+    return onsets
+
+
+def grasp_points(plan: ToolPlan, drop: float) -> np.ndarray:
+    """TCP positions (K, 3) where each gripper closes on an object: the lowest TCP between the
+    previous closing (or the start) and each closing onset, so that a close read late, after
+    the lift has begun, still finds the object."""
     found = []
     for track in plan.tools:
         if not isinstance(track.effector, GripperState):
             continue
-        closed = track.effector.aperture < grasp_below
-        onsets = np.flatnonzero(closed & ~np.concatenate([[False], closed[:-1]]))
-        found += [track.T_base_tcp[k, :3, 3] for k in onsets]
+        previous = 0
+        for onset in closing_onsets(track.effector.aperture, drop):
+            z = track.T_base_tcp[previous : onset + 1, 2, 3]
+            found.append(track.T_base_tcp[previous + int(np.argmin(z)), :3, 3])
+            previous = onset + 1
     return np.array(found).reshape(-1, 3)
 
 
@@ -116,7 +137,7 @@ def frame0_scene(
         if q0 is not None
         else np.zeros(cells.shape[0], dtype=bool)
     )
-    grasps = grasp_points(plan, settings.grasp_below) if plan is not None else np.zeros((0, 3))
+    grasps = grasp_points(plan, settings.grasp_drop) if plan is not None else np.zeros((0, 3))
     grasped = near_any(cells, settings.voxel_m, grasps, settings.object_radius_m) & ~robot
     scene = ~robot & ~grasped
     stats = {

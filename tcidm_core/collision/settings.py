@@ -26,8 +26,8 @@ class CollisionSettings:
     """Voxels within this distance of the seen robot's geoms at q0 are the robot itself."""
     object_radius_m: float = 0.06
     """Voxels within this distance of the TCP where the gripper closes are the grasped object."""
-    grasp_below: float = 0.5
-    """The gripper closes where its normalised aperture falls below this."""
+    grasp_drop: float = 0.2
+    """The gripper closes where its normalised aperture falls this far below its last peak."""
     table_clearance_m: float = 0.01
     """Depth points lower than this above the table top (z = 0) are the table, checked as a box."""
     reach_m: float = 1.3
