@@ -2,7 +2,7 @@
 
 Tables: `[embodiment]` (name, plugin-specific keys), `[tools]` (ToolPlan tool -> arm), `[ik]`
 (`IKSettings`), `[effector]` (head and its options), `[sim]`, and plugin-specific tables such as
-`[mount]`. Overrides `--set ik.backend=placo` apply dotted keys on top of the file.
+`[mount]`; `[collision]` (`CollisionSettings`). Overrides `--set ik.backend=placo` apply dotted keys on top of the file.
 """
 
 from __future__ import annotations
@@ -18,9 +18,20 @@ from tcidm_core.errors import ConfigError, MissingFileError
 from tcidm_core.ik.base import IKSettings
 
 if TYPE_CHECKING:
+    from tcidm_core.collision.settings import CollisionSettings
     from tcidm_core.heads.config import GripperHeadConfig
 
-TABLES = ("embodiment", "tools", "ik", "effector", "sim", "mount", "model", "perception")
+TABLES = (
+    "embodiment",
+    "tools",
+    "ik",
+    "effector",
+    "sim",
+    "mount",
+    "model",
+    "perception",
+    "collision",
+)
 EFFECTOR_HEADS = ("gripper", "none", "hand")
 PLUGIN_TABLES = ("mount", "model")
 """Tables whose schema the plugin declares (`EmbodimentEntry.tables`); the others are the core's.
@@ -30,6 +41,8 @@ CORE_EFFECTOR_KEYS = {
     "hand": ("head",),
     "none": ("head",),
 }
+CODE_KEYS = ("plugin", "plugins", "module", "modules", "entry_point", "entry_points", "import")
+"""Keys that would name code to import: refused, plugins load only through entry points."""
 
 
 @dataclass(frozen=True)
@@ -84,6 +97,13 @@ class EmbodimentConfig:
 
         return GripperHeadConfig.from_table(self.effector)
 
+    @property
+    def collision(self) -> CollisionSettings:
+        """The collision check of emitted plans (`[collision]`)."""
+        from tcidm_core.collision.settings import CollisionSettings
+
+        return CollisionSettings.from_table(self.table("collision"))
+
     def table(self, name: str) -> dict[str, Any]:
         """A plugin-specific table (e.g. `mount`), empty when absent."""
         value = self.raw.get(name, {})
@@ -118,6 +138,20 @@ def load_config(path: Path, overrides: list[str] | None = None) -> EmbodimentCon
     return config_from_dict(raw, path, overrides)
 
 
+def _refuse_code(table: dict[str, Any], where: str) -> None:
+    """A `ConfigError` for any key (at any depth) that names code to import."""
+    for key, value in table.items():
+        name = f"{where}.{key}" if where else f"[{key}]"
+        if key in CODE_KEYS:
+            raise ConfigError(
+                f"{name} = {value!r}: a config cannot name code to import; plugins load only "
+                "through the 'tcidm' entry-point group (install the package, then name its "
+                "embodiment in [embodiment].name)"
+            )
+        if isinstance(value, dict):
+            _refuse_code(value, name)
+
+
 def config_from_dict(
     raw: dict[str, Any], path: Path | None = None, overrides: list[str] | None = None
 ) -> EmbodimentConfig:
@@ -133,6 +167,7 @@ def config_from_dict(
     unknown = sorted(set(raw) - set(TABLES))
     if unknown:
         raise ConfigError(f"unknown table(s) {unknown}; valid tables are {list(TABLES)}")
+    _refuse_code(raw, "")
     for name in TABLES:
         if name in raw and not isinstance(raw[name], dict):
             raise ConfigError(f"[{name}] must be a table, got {raw[name]!r}")
@@ -166,6 +201,9 @@ def config_from_dict(
     from tcidm_core.perception.settings import perception_settings
 
     perception_settings(raw.get("perception", {}))  # checked now, not when first perceived
+    from tcidm_core.collision.settings import CollisionSettings
+
+    CollisionSettings.from_table(raw.get("collision", {}))
     return EmbodimentConfig(
         name=name,
         path=path,
