@@ -77,3 +77,17 @@ def test_no_import_cycles_even_through_imports_inside_functions() -> None:
 
 def test_the_cycle_finder_finds_a_cycle() -> None:
     assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+
+
+def test_every_package_is_listed_for_the_wheel() -> None:
+    import tomllib
+
+    listed = set(
+        tomllib.loads(Path("pyproject.toml").read_text())["tool"]["setuptools"]["packages"]
+    )
+    found = {
+        ".".join([package, *init.parent.relative_to(root).parts])
+        for package, root in ROOTS.items()
+        for init in root.rglob("__init__.py")
+    }
+    assert sorted(found - listed) == [] and sorted(listed - found) == []
