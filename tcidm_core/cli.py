@@ -87,19 +87,19 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         if is_bundle(source) and is_hand_bundle(source):
             joint_plan, perception = run_hand_bundle(source, embodiment, stage)
-            report = {**_ik_report(embodiment.name, joint_plan), **perception}
+            report = {**_ik_report(embodiment, joint_plan), **perception}
         elif is_bundle(source):
             settings = perception_settings(embodiment.config.table("perception"))
             result, joint_plan, perception = run_bundle(
                 source, registry, embodiment, stage, settings
             )
-            report = {**_ik_report(embodiment.name, joint_plan), **perception}
+            report = {**_ik_report(embodiment, joint_plan), **perception}
         else:
             plan = ToolPlan.load(source)
             joint_plan = embodiment.solve(plan, q0=q0)
             plan.save(stage / "tool_plan.json")
             joint_plan.save(stage / "joint_plan.npz")
-            report = _ik_report(embodiment.name, joint_plan)
+            report = _ik_report(embodiment, joint_plan)
         if args.sim:
             from tcidm_core.sim.replay import replay
 
@@ -141,10 +141,12 @@ def cmd_batch(args: argparse.Namespace) -> int:
     return exit_code(rows)
 
 
-def _ik_report(name: str, jp: Any) -> dict[str, Any]:
+def _ik_report(embodiment: Any, jp: Any) -> dict[str, Any]:
+    from tcidm_core.ik.retime import timing_summary
+
     bad = jp.unreachable_waypoints
     return {
-        "embodiment": name,
+        "embodiment": embodiment.name,
         "waypoints": jp.n_waypoints,
         "ik_pos_err_mm": {
             "mean": float(jp.ik_pos_err_m.mean() * 1e3),
@@ -158,11 +160,13 @@ def _ik_report(name: str, jp: Any) -> dict[str, Any]:
             {
                 "index": int(k),
                 "time_s": float(jp.times[k]),
+                "tool_plan_time_s": float(jp.tool_plan_times[k]),
                 "pos_err_m": float(jp.ik_pos_err_m[k]),
                 "rot_err_rad": float(jp.ik_rot_err_rad[k]),
             }
             for k in bad
         ],
+        "timing": timing_summary(jp.q, jp.tool_plan_times, jp.times, embodiment.limits),
     }
 
 
@@ -181,7 +185,24 @@ def _print_ik(report: dict[str, Any], out: Path) -> None:
             )
         if len(bad) > 20:
             print(f"  ... and {len(bad) - 20} more (see report.json)")
+    print(_timing_line(report["timing"]))
     print(f"outputs written to {out}")
+
+
+def _timing_line(timing: dict[str, Any]) -> str:
+    """One line: the plan's duration before and after retiming, and the acceleration excess."""
+    d = timing["duration_s"]
+    acc = (timing["planned"].get("acceleration"), timing["retimed"].get("acceleration"))
+    over = ""
+    if acc[0] and acc[1]:
+        over = (
+            f"; waypoints over the acceleration limit {acc[0]['fraction_over']:.0%} "
+            f"(up to {acc[0]['max_ratio']:.1f}x) -> {acc[1]['fraction_over']:.0%}"
+        )
+    return (
+        f"timing: {d['planned']:.2f} s planned -> {d['retimed']:.2f} s within the joint limits, "
+        f"{timing.get('stretched_segments', 0)} segment(s) slowed{over}"
+    )
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
@@ -258,6 +279,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         f"{report['ik']['pos_err_mm_max']:.3f} mm / {report['ik']['rot_err_deg_max']:.3f} deg, "
         f"unreachable: {len(report['ik']['unreachable'])}"
     )
+    print(f"  {_timing_line(report['timing'])}")
     print(
         f"  sim    TCP tracking mean {sim['tracking_pos_err_mm']['mean']:.2f} mm "
         f"(max {sim['tracking_pos_err_mm']['max']:.2f}), real-time factor "

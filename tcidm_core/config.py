@@ -1,7 +1,8 @@
 """Embodiment configs (`embodiments/*.toml`): declarative choices validated with specific errors.
 
 Tables: `[embodiment]` (name, plugin-specific keys), `[tools]` (ToolPlan tool -> arm), `[ik]`
-(`IKSettings`), `[effector]` (head and its options), `[sim]`, and plugin-specific tables such as
+(`IKSettings`), `[limits]` (joint accelerations and jerks per arm, `ik/rate_limits.py`),
+`[effector]` (head and its options), `[sim]`, and plugin-specific tables such as
 `[mount]`. Overrides `--set ik.backend=placo` apply dotted keys on top of the file.
 """
 
@@ -19,7 +20,17 @@ from tcidm_core.ik.base import IKSettings
 if TYPE_CHECKING:
     from tcidm_core.heads.config import GripperHeadConfig
 
-TABLES = ("embodiment", "tools", "ik", "effector", "sim", "mount", "model", "perception")
+TABLES = (
+    "embodiment",
+    "tools",
+    "ik",
+    "limits",
+    "effector",
+    "sim",
+    "mount",
+    "model",
+    "perception",
+)
 EFFECTOR_HEADS = ("gripper", "none", "hand")
 
 

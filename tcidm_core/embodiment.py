@@ -9,7 +9,7 @@ tool -> arm assignment from the config, QP IK with limits, effector commands, on
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 from pathlib import Path
 
@@ -19,6 +19,8 @@ import numpy as np
 from tcidm_core.config import EmbodimentConfig
 from tcidm_core.errors import ConfigError, JointMismatchError, UnknownToolError
 from tcidm_core.ik.base import ArmLimits, IKBackend, solve_trajectory
+from tcidm_core.ik.rate_limits import RateLimits, rate_limits
+from tcidm_core.ik.retime import retime as retime_waypoints
 from tcidm_core.joint_plan import JointPlan
 from tcidm_core.tool_plan import ToolPlan
 from tcidm_core.urdf import load_urdf
@@ -47,6 +49,9 @@ class Embodiment(ABC):
                 )
         if len(set(config.tools.values())) != len(config.tools):
             raise ConfigError(f"[tools]: each arm takes at most one tool, got {config.tools}")
+        self.rate_limits: RateLimits = rate_limits(
+            config.table("limits"), [(a.name, a.joint_names) for a in self.arms], config.name
+        )
 
     # ------------------------------------------------------------------ what a plugin provides
     @property
@@ -110,7 +115,15 @@ class Embodiment(ABC):
 
     @cached_property
     def limits(self) -> ArmLimits:
-        """Position and velocity limits read from the URDF (the published robot limits)."""
+        """Every joint limit: `kinematic_limits` with the `[limits]` accelerations and jerks."""
+        return replace(
+            self.kinematic_limits(),
+            acceleration=self.rate_limits.acceleration,
+            jerk=self.rate_limits.jerk,
+        )
+
+    def kinematic_limits(self) -> ArmLimits:
+        """Joint ranges (rad or m) and velocity limits read from the URDF (the maker's model)."""
         urdf = load_urdf(self.urdf_path())
         joints = {j.name: j for j in urdf.robot.joints}
         lower, upper, vel = [], [], []
@@ -198,11 +211,15 @@ class Embodiment(ABC):
             )
         return q
 
-    def solve(self, plan: ToolPlan, q0: np.ndarray | None = None) -> JointPlan:
+    def solve(
+        self, plan: ToolPlan, q0: np.ndarray | None = None, *, retime: bool = True
+    ) -> JointPlan:
         """Map `plan` onto this robot: IK per waypoint within limits, then effector commands.
 
         `q0` is the measured arm state at the first frame (the plan then starts there). Waypoints
-        whose residual exceeds the `[ik]` tolerances are returned with `reachable = False`.
+        whose residual exceeds the `[ik]` tolerances are returned with `reachable = False`. With
+        `retime`, the waypoints' times are stretched where the joint path needs it to stay within
+        the velocity and acceleration limits (`ik/retime.py`); without, they are the plan's.
         """
         targets = {self.tcp_frame(t.name): t.T_base_tcp for t in plan.tools}
         if q0 is not None:
@@ -213,8 +230,9 @@ class Embodiment(ABC):
         effector = self.effector_ctrl(plan)
         names = self.arm_actuator_names + tuple(effector)
         ctrl = np.column_stack([sol.q, *[effector[a] for a in effector]]) if effector else sol.q
+        times = retime_waypoints(sol.q, plan.times, self.limits) if retime else plan.times
         return JointPlan(
-            times=plan.times,
+            times=times,
             q=sol.q,
             joint_names=self.joint_names,
             ctrl=ctrl,
@@ -222,4 +240,5 @@ class Embodiment(ABC):
             ik_pos_err_m=sol.pos_err_m,
             ik_rot_err_rad=sol.rot_err_rad,
             reachable=sol.reachable,
+            tool_plan_times=plan.times,
         )

@@ -2,6 +2,9 @@
 
 `q` (N x nq, radians or metres) are the arm joint positions, `ctrl` (N x nu) the actuator commands
 (arm position targets and effector commands), and per waypoint the IK residuals and a reachable flag.
+`times` (s) are when each waypoint is to be reached: the ToolPlan's times, stretched where the
+joint path needed more time to stay within its velocity and acceleration limits
+(`tcidm_core/ik/retime.py`); `tool_plan_times` (s) keeps the ToolPlan's time of each waypoint.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ _KEYS = (
     "ik_rot_err_rad",
     "reachable",
 )
+_OPTIONAL_KEYS = ("tool_plan_times",)
 
 
 @dataclass(frozen=True)
@@ -37,6 +41,8 @@ class JointPlan:
     ik_pos_err_m: np.ndarray
     ik_rot_err_rad: np.ndarray
     reachable: np.ndarray
+    tool_plan_times: np.ndarray | None = None
+    """The ToolPlan's time (s) of each waypoint before retiming; None: the same as `times`."""
 
     def __post_init__(self) -> None:
         times = as_array(self.times, (None,), "times")
@@ -51,6 +57,11 @@ class JointPlan:
         reach = np.asarray(self.reachable)
         if reach.shape != (n,):
             raise ShapeError(f"reachable: expected shape ({n},), got {reach.shape}")
+        if self.tool_plan_times is None:
+            planned = times.copy()
+        else:
+            planned = as_array(self.tool_plan_times, (n,), "tool_plan_times")
+            check_times(planned)
         for k, v in {
             "times": times,
             "q": q,
@@ -60,6 +71,7 @@ class JointPlan:
             "joint_names": joint_names,
             "actuator_names": actuator_names,
             "reachable": reach.astype(bool),
+            "tool_plan_times": planned,
         }.items():
             object.__setattr__(self, k, v)
 
@@ -95,6 +107,7 @@ class JointPlan:
             ik_pos_err_m=self.ik_pos_err_m,
             ik_rot_err_rad=self.ik_rot_err_rad,
             reachable=self.reachable,
+            tool_plan_times=self.tool_plan_times,
         )
         return path
 
@@ -110,7 +123,7 @@ class JointPlan:
                 missing = [k for k in _KEYS if k not in npz.files]
                 if missing:
                     raise PlanFormatError(f"{path}: missing arrays {missing}; expected {_KEYS}")
-                data = {k: npz[k] for k in _KEYS}
+                data = {k: npz[k] for k in _KEYS + _OPTIONAL_KEYS if k in npz.files}
         except (zipfile.BadZipFile, ValueError, OSError) as exc:
             raise PlanFormatError(f"{path}: not a readable .npz joint plan ({exc})") from None
         return cls(
@@ -122,4 +135,5 @@ class JointPlan:
             ik_pos_err_m=data["ik_pos_err_m"],
             ik_rot_err_rad=data["ik_rot_err_rad"],
             reachable=data["reachable"],
+            tool_plan_times=data.get("tool_plan_times"),
         )

@@ -8,7 +8,6 @@ flags unreachable waypoints, and the executed TCP targets are its forward kinema
 
 from __future__ import annotations
 
-from functools import cached_property
 from pathlib import Path
 
 import mujoco
@@ -45,8 +44,7 @@ class SawyerMetaWorld(Embodiment):
             "valid [ik].backend: ['mink']"
         )
 
-    @cached_property
-    def limits(self) -> ArmLimits:
+    def kinematic_limits(self) -> ArmLimits:
         """Joint ranges of Meta-World's MJCF (rad), the Sawyer's published velocity limits."""
         model = self.ik_model
         lower, upper = np.array([model.joint(j).range for j in JOINTS]).T

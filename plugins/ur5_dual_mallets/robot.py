@@ -7,7 +7,7 @@ carries an authored mallet (`mallet.py`); the TCP (`left/tcp`, `right/tcp`: a si
 link in the URDF) is the centre of the mallet head, with tool0's axes (docs/design.md §7: +z points out
 of the tool, +y is the flange's y axis).
 
-Limits (`limits`): the UR5 datasheet (Universal Robots, UR5 technical specifications): every joint
+Limits (`kinematic_limits`; accelerations in `[limits]` of the TOML): the UR5 datasheet (Universal Robots, UR5 technical specifications): every joint
 +-360 deg and 180 deg/s. Position: +-2 pi as in the URDF, except the elbow, which the URDF
 restricts to +-pi (narrower, kept: it stops the forearm folding into the upper arm). Velocity:
 pi rad/s for every joint (the URDF's 3.15 / 3.2 rad/s are slightly above the datasheet). Torque
@@ -169,9 +169,8 @@ class DualUR5Mallets(Embodiment):
     def urdf_path(self) -> Path:
         return cached_urdf_file(self._urdf(), "ur5_dual_mallets")
 
-    @cached_property
-    def limits(self) -> ArmLimits:
-        """UR5 datasheet limits (see the module docstring)."""
+    def kinematic_limits(self) -> ArmLimits:
+        """UR5 datasheet ranges and velocities (see the module docstring)."""
         lower, upper = [], []
         for _ in ARMS:
             for joint in ARM_JOINTS:

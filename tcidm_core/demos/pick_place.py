@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -22,6 +22,7 @@ from tcidm_core.camera import PinholeCamera
 from tcidm_core.effector import GripperState
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.errors import TcidmError
+from tcidm_core.ik.retime import timing_summary
 from tcidm_core.joint_plan import JointPlan
 from tcidm_core.motion import Keyframe, sample_keyframes
 from tcidm_core.sim.replay import ReplayResult, replay
@@ -158,6 +159,8 @@ class PickPlaceOutcome:
     replay: ReplayResult
     lifted_m: float
     final_error_m: float
+    timing: dict[str, Any] = field(default_factory=dict)
+    """How retiming within the joint limits moved the plan (`ik/retime.py` `timing_summary`)."""
 
     @property
     def success(self) -> bool:
@@ -176,6 +179,7 @@ class PickPlaceOutcome:
                 "pos_err_mm_max": float(jp.ik_pos_err_m.max() * 1e3),
                 "rot_err_deg_max": float(np.rad2deg(jp.ik_rot_err_rad.max())),
             },
+            "timing": self.timing,
             "sim": self.replay.summary(),
         }
 
@@ -231,6 +235,9 @@ def run_pick_place(
         replay=result,
         lifted_m=float(cube[:, 2].max() - CUBE_HALF_M),
         final_error_m=float(np.linalg.norm(final - target)),
+        timing=timing_summary(
+            joint_plan.q, joint_plan.tool_plan_times, joint_plan.times, embodiment.limits
+        ),
     )
 
 

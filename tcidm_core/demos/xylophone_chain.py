@@ -136,8 +136,11 @@ def run_xylophone_from_video(
     xylo = xylophone_of(embodiment)
     timings: dict[str, float] = {}
     start = time.perf_counter()
+    # The expert is rendered at the video's frame rate: the imagined plan, not a robot command.
     expert = seen.solve(
-        strike_plan(seen, xylophone_of(seen), notes, head_radius_of(seen)), seen.home_q
+        strike_plan(seen, xylophone_of(seen), notes, head_radius_of(seen)),
+        seen.home_q,
+        retime=False,
     )
     if expert.reachable.mean() < 0.9:
         raise TcidmError(

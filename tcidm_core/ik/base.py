@@ -64,22 +64,30 @@ class IKSettings:
 
 @dataclass(frozen=True)
 class ArmLimits:
-    """Joint limits in the order of `joint_names`: positions (rad or m), velocities (rad/s or m/s)."""
+    """Joint limits in the order of `joint_names`: positions (rad or m), velocities (rad/s or
+    m/s), and where declared accelerations (rad/s^2) and jerks (rad/s^3)."""
 
     joint_names: tuple[str, ...]
     lower: np.ndarray
     upper: np.ndarray
     velocity: np.ndarray
+    acceleration: np.ndarray | None = None
+    jerk: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = len(self.joint_names)
-        for name in ("lower", "upper", "velocity"):
-            arr = np.asarray(getattr(self, name), dtype=np.float64)
+        for name in ("lower", "upper", "velocity", "acceleration", "jerk"):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            arr = np.asarray(value, dtype=np.float64)
             if arr.shape != (n,):
                 raise IKError(f"ArmLimits.{name}: expected {n} values, got shape {arr.shape}")
+            if name not in ("lower", "upper") and not np.all(np.isfinite(arr) & (arr > 0)):
+                raise IKError(f"ArmLimits.{name}: every value must be > 0, got {arr.tolist()}")
             object.__setattr__(self, name, arr)
-        if np.any(self.lower >= self.upper) or np.any(self.velocity <= 0):
-            raise IKError("ArmLimits: need lower < upper and velocity > 0 for every joint")
+        if np.any(self.lower >= self.upper):
+            raise IKError("ArmLimits: need lower < upper for every joint")
 
 
 @dataclass(frozen=True)

@@ -105,7 +105,7 @@ def expert_motion(
         task = sample_task(rng, options.vary_aperture)
         plan = pick_place_plan(embodiment, task, tool=tool)
         frames = clip_frames(plan.times, options)
-        joint_plan = _head(embodiment.solve(plan), int(frames[-1]) + 1)
+        joint_plan = _head(embodiment.solve(plan, retime=False), int(frames[-1]) + 1)
         if joint_plan.reachable.all():
             return ExpertMotion(tool, task, plan, joint_plan, frames)
     raise TcidmError(f"render: no reachable pick-and-place task for {embodiment.name} in {tries}")
@@ -117,7 +117,7 @@ def solve_task(
     """The expert motion of `task` over the clip, and the joint plan of the whole task."""
     plan = pick_place_plan(embodiment, task, tool=tool)
     frames = clip_frames(plan.times, options)
-    full = embodiment.solve(plan)
+    full = embodiment.solve(plan, retime=False)
     return ExpertMotion(tool, task, plan, _head(full, int(frames[-1]) + 1), frames), full
 
 
