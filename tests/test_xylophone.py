@@ -45,7 +45,7 @@ def test_a_scripted_strike_sounds_exactly_the_intended_bar(ur5s: Embodiment) -> 
     errors = [o.time_s - n.time_s for o, n in zip(perf.onsets, notes)]
     assert np.all(np.abs(errors) < 0.04), errors
     assert perf.contacts["arm_arm_steps"] == 0
-    assert perf.violations == {"position": 0, "velocity": 0}
+    assert perf.violations == {"position": 0, "velocity": 0, "acceleration": 0}
 
 
 def test_a_mallet_resting_on_a_bar_does_not_repeat_the_note(ur5s: Embodiment) -> None:

@@ -25,7 +25,7 @@ def test_yellow_bar_from_the_plan_video_sounds_and_no_other(tmp_path: Path) -> N
     assert abs(outcome.execution.played[0][0] - YELLOW_KEY[0].time_s) < 0.05
     assert report["score"]["wrong_bar_hits"] == 0
     assert outcome.execution.contacts["arm_arm_steps"] == 0
-    assert outcome.execution.violations == {"position": 0, "velocity": 0}
+    assert outcome.execution.violations == {"position": 0, "velocity": 0, "acceleration": 0}
     for tool in ("left_mallet", "right_mallet"):  # both mallets were tracked in the video
         assert report["perception"]["error_vs_render_mm"][tool]["mean"] < 15.0
         assert (

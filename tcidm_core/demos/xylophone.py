@@ -22,6 +22,7 @@ import numpy as np
 from tcidm_core.demos.melody import Note
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.errors import ConfigError, TcidmError
+from tcidm_core.ik.retime import finite_difference_rates, limit_ratios
 from tcidm_core.joint_plan import JointPlan
 from tcidm_core.motion import Keyframe, min_jerk, sample_keyframes
 from tcidm_core.sim.replay import ReplayResult, replay
@@ -212,13 +213,14 @@ class ContactMonitor:
 
 
 def limit_violations(embodiment: Embodiment, plan: JointPlan) -> dict[str, int]:
-    """Waypoints outside the position limits and steps above the velocity limits."""
+    """Waypoints outside the position limits, steps above the velocity limits and waypoints
+    above the acceleration limits (finite differences on the plan's times)."""
     lim = embodiment.limits
     q = plan.q
     pos = int(np.any((q < lim.lower - 1e-9) | (q > lim.upper + 1e-9), axis=1).sum())
-    speed = np.abs(np.diff(q, axis=0)) / np.diff(plan.times)[:, None]
-    vel = int(np.any(speed > lim.velocity * (1 + 1e-9), axis=1).sum())
-    return {"position": pos, "velocity": vel}
+    ratios = limit_ratios(finite_difference_rates(q, plan.times), lim)
+    over = {k: int((r > 1 + 1e-6).sum()) for k, r in ratios.items() if k != "jerk"}
+    return {"position": pos, **over}
 
 
 @dataclass

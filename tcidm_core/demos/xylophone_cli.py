@@ -73,7 +73,10 @@ def cmd_xylophone(args: argparse.Namespace, registry: Registry, embodiment_name:
         f"robot-frame {c['robot_frame_steps']}"
     )
     v = r["limit_violations"]
-    print(f"  limits      position {v['position']}, velocity {v['velocity']} violations")
+    print(
+        f"  limits      position {v['position']}, velocity {v['velocity']}, acceleration "
+        f"{v.get('acceleration', 0)} violations"
+    )
     print(f"  played      {[(round(o['time_s'], 3), o['note']) for o in r['played']]}")
     print(f"  result {'SUCCESS' if outcome.success else 'FAILURE'}; outputs in {out.resolve()}")
     return 0 if outcome.success else 1

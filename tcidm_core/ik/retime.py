@@ -9,8 +9,8 @@ binds the plan keeps its timing; where one does, that stretch of the path is fol
 
 The emitted waypoints are then checked the way a controller would see them, by finite
 differences on their timestamps (`finite_difference_rates`); toppra enforces its constraints at
-grid points only, so any waypoint still over a limit gets its two intervals stretched until none
-is (docs/design.md §3, `joint_plan.npz`).
+grid points only, so any waypoint still over a limit gets its intervals stretched until none is;
+that pass also holds the jerk limit where one is declared (docs/design.md §6).
 """
 
 from __future__ import annotations
@@ -71,7 +71,8 @@ def retime(q: np.ndarray, times_s: np.ndarray, limits: ArmLimits) -> np.ndarray:
     """New timestamps (s, N) for waypoints `q` (N x nq) planned at `times_s`, within `limits`.
 
     The result starts at `times_s[0]`, is never faster than the plan between any two waypoints
-    and keeps finite-difference velocities and accelerations within `limits`. Needs
+    and keeps finite-difference velocities, accelerations and (where limited) jerks within
+    `limits`. Needs
     `limits.acceleration`; plans of fewer than 3 waypoints keep their times.
     """
     q = np.asarray(q, dtype=np.float64)
@@ -125,20 +126,26 @@ def _toppra_intervals(q: np.ndarray, times_s: np.ndarray, limits: ArmLimits) -> 
 
 
 def _stretch_until_within(q: np.ndarray, h: np.ndarray, limits: ArmLimits) -> np.ndarray:
-    """Lengthen intervals `h` (s) until every finite-difference rate is within `limits`."""
-    assert limits.acceleration is not None
+    """Lengthen intervals `h` (s) until every finite-difference rate is within `limits`: a
+    velocity over by r stretches its interval by r, an acceleration the two intervals around its
+    waypoint by sqrt(r), a jerk (where limited) the three intervals it spans by r^(1/3)."""
     shrink = 1.0 - 1e-6  # aim just inside the limit, so round-off never reads as a violation
     for _ in range(200):
         times = np.concatenate([[0.0], np.cumsum(h)])
-        ratios = limit_ratios(finite_difference_rates(q, times), limits)
-        over_v = ratios["velocity"] / shrink
-        over_a = ratios["acceleration"] / shrink
-        if over_v.max(initial=0.0) <= 1.0 and over_a.max(initial=0.0) <= 1.0:
+        ratios = {
+            k: r / shrink
+            for k, r in limit_ratios(finite_difference_rates(q, times), limits).items()
+        }
+        if all(r.max(initial=0.0) <= 1.0 for r in ratios.values()):
             return h
-        factor = np.maximum(over_v, 1.0)
-        acc_factor = np.sqrt(np.maximum(over_a, 1.0))
-        factor[:-1] = np.maximum(factor[:-1], acc_factor)
-        factor[1:] = np.maximum(factor[1:], acc_factor)
+        factor = np.maximum(ratios["velocity"], 1.0)
+        for name, power, span in (("acceleration", 0.5, 2), ("jerk", 1.0 / 3.0, 3)):
+            if name not in ratios:
+                continue
+            f = np.maximum(ratios[name], 1.0) ** power
+            for offset in range(span):
+                stop = offset + f.shape[0]
+                factor[offset:stop] = np.maximum(factor[offset:stop], f)
         h = h * factor * (1.0 + 1e-4 * (factor > 1.0))
     raise IKError("retime: could not bring the joint path within its velocity/acceleration limits")
 
@@ -183,6 +190,7 @@ def timing_summary(
                 "retimed_s": [float(times_s[k]), float(times_s[end + 1])],
                 "added_s": added,
                 "max_slowdown": float(slowdown[k : end + 1].max()),
+                "limiting_joint": _limiting_joint(q, planned_times_s, limits, k, end + 1),
             }
         )
         k = end + 1
@@ -208,6 +216,21 @@ def timing_summary(
         "stretched_segments": len(segments),
         "segments": segments[:max_segments],
     }
+
+
+def _limiting_joint(
+    q: np.ndarray, planned_times_s: np.ndarray, limits: ArmLimits, first: int, last: int
+) -> str:
+    """The joint whose planned velocity or acceleration is furthest over its limit in
+    waypoints `first`..`last`."""
+    r = finite_difference_rates(q, planned_times_s)
+    worst = np.max(np.abs(r.velocity[first:last]) / limits.velocity, axis=0)
+    if limits.acceleration is not None:
+        inner = slice(max(first - 1, 0), max(last - 1, 1))
+        acc = np.abs(r.acceleration[inner]) / limits.acceleration
+        if acc.size:
+            worst = np.maximum(worst, acc.max(axis=0))
+    return limits.joint_names[int(np.argmax(worst))]
 
 
 def _over_limits(q: np.ndarray, times_s: np.ndarray, limits: ArmLimits) -> dict[str, Any]:
