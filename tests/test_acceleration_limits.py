@@ -101,8 +101,11 @@ def test_perceived_plans_are_retimed_within_the_datasheet_limits(name: str, tmp_
     argv = ["run", str(source), "--embodiment", "franka_2f85", "--out", str(out)]
     assert main([*argv, "--q0", json.dumps(q0)]) == 0
     ratio = assert_within_panda_limits(out / "joint_plan.npz")
-    assert ratio["before"] > 2.0
     timing = json.loads((out / "report.json").read_text())["timing"]
+    if name == "randomized":  # over the limits as timed by the ToolPlan: slowed where needed
+        assert ratio["before"] > 2.0 and timing["stretched_segments"] > 0
+    else:  # the demo's perceived plan is within them (0.47 x): its timing stays the plan's
+        assert ratio["before"] < 1.0 and timing["stretched_segments"] == 0
     with np.load(out / "joint_plan.npz") as plan:
         duration = float(plan["times"][-1] - plan["times"][0])
     assert timing["duration_s"]["retimed"] == pytest.approx(duration)
@@ -114,7 +117,7 @@ def test_retiming_keeps_a_plan_that_is_already_within_its_limits() -> None:
     q = (0.5 * (1 - np.cos(np.pi * t / t[-1])))[:, None]  # 0 -> 1 rad over 3 s, from rest
     new = retime(q, t, limits)
     assert new[0] == 0.0 and np.all(np.diff(new) >= np.diff(t) * (1 - 1e-9))
-    assert new[-1] - t[-1] < 2.0 / 30.0  # at most the rest-to-rest ends, a grid step each
+    np.testing.assert_allclose(new, t, atol=2e-3)  # toppra round-off only
 
 
 def test_retiming_slows_only_where_the_acceleration_limit_binds() -> None:

@@ -3,8 +3,9 @@
 The IK solves one joint configuration per ToolPlan waypoint at the plan's times. `retime` keeps
 those configurations (so the TCP path is unchanged) and moves their timestamps: toppra finds the
 fastest timing of the cubic-spline joint path through them that keeps every joint within its
-velocity and acceleration limits, starts and ends at rest, and is never faster than the plan (an
-extra path coordinate, the planned time itself, is held to a velocity of 1 s/s). Where no limit
+velocity and acceleration limits and is never faster than the plan (an extra path coordinate,
+the planned time itself, is held to a velocity of 1 s/s); it starts and ends at the plan's own
+speed where that is feasible, else at rest. Where no limit
 binds the plan keeps its timing; where one does, that stretch of the path is followed more slowly.
 
 The emitted waypoints are then checked the way a controller would see them, by finite
@@ -91,7 +92,7 @@ def retime(q: np.ndarray, times_s: np.ndarray, limits: ArmLimits) -> np.ndarray:
 
 
 def _toppra_intervals(q: np.ndarray, times_s: np.ndarray, limits: ArmLimits) -> np.ndarray | None:
-    """Waypoint intervals (s) of toppra's rest-to-rest timing, or None when it fails."""
+    """Waypoint intervals (s) of toppra's timing, or None when it fails."""
     import toppra
     import toppra.algorithm
     import toppra.constraint
@@ -99,7 +100,8 @@ def _toppra_intervals(q: np.ndarray, times_s: np.ndarray, limits: ArmLimits) -> 
     toppra.setup_logging("WARNING")
     assert limits.acceleration is not None
     s = times_s - times_s[0]
-    path = toppra.SplineInterpolator(s, np.column_stack([q, s]), bc_type="clamped")
+    # Not-a-knot ends: the planned-time coordinate stays exactly linear in the path parameter.
+    path = toppra.SplineInterpolator(s, np.column_stack([q, s]))
     vel = np.append(limits.velocity * MARGIN, 1.0)
     acc = np.append(limits.acceleration * MARGIN, _PLAN_TIME_ACCEL)
     grid = np.sort(np.concatenate([s, 0.5 * (s[1:] + s[:-1])]))
@@ -112,8 +114,13 @@ def _toppra_intervals(q: np.ndarray, times_s: np.ndarray, limits: ArmLimits) -> 
         gridpoints=grid,
         parametrizer="ParametrizeConstAccel",
     )
-    _, sd, _ = instance.compute_parameterization(0.0, 0.0)
-    if sd is None or not np.all(np.isfinite(sd)):
+    # Keep the plan's own speed at both ends where feasible (a plan within its limits is then
+    # unchanged); else start and end at rest.
+    for sd_ends in (1.0 - 1e-6, 0.0):
+        _, sd, _ = instance.compute_parameterization(sd_ends, sd_ends)
+        if sd is not None and np.all(np.isfinite(sd)):
+            break
+    else:
         return None
     # Constant path acceleration between grid points: dt = 2 ds / (sd_i + sd_i+1).
     sd = np.maximum(np.asarray(sd, dtype=np.float64), 0.0)
@@ -201,7 +208,7 @@ def timing_summary(
     }
     return {
         "method": "toppra: fastest timing of the IK joint path within the velocity and "
-        "acceleration limits, never faster than the plan, rest to rest",
+        "acceleration limits, never faster than the plan",
         "duration_s": duration,
         "stretch": duration["retimed"] / duration["planned"] if duration["planned"] > 0 else 1.0,
         "limits": {
