@@ -50,7 +50,7 @@ def replay_plan(
         closed = np.asarray(embodiment.grip_closed(tool.effector.aperture), dtype=bool)
     else:
         closed = np.zeros(plan.n_frames, dtype=bool)
-    execution = execute_positions(
-        task, seed, plan.times, p, closed, T_hand_tcp, max_steps, **controller
+    execution = execute_positions(  # at the joint plan's times: retimed within the limits
+        task, seed, joint_plan.times, p, closed, T_hand_tcp, max_steps, **controller
     )
     return Replay(execution, int((~joint_plan.reachable).sum()))
