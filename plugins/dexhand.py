@@ -185,9 +185,11 @@ class DexHandEmbodiment(Embodiment):
             ctrl = np.tile(self.hand.ctrl_range[:, 0], (plan.n_frames, 1))
         return {name: ctrl[:, i] for i, name in enumerate(self.hand_actuators)}
 
-    def solve(self, plan: ToolPlan, q0: np.ndarray | None = None) -> JointPlan:
+    def solve(
+        self, plan: ToolPlan, q0: np.ndarray | None = None, *, retime: bool = True
+    ) -> JointPlan:
         if not self.floating:
-            return super().solve(plan, q0)
+            return super().solve(plan, q0, retime=retime)
         effector = self.effector_ctrl(plan)
         n = plan.n_frames
         return JointPlan(

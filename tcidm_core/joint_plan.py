@@ -10,7 +10,7 @@ joint path needed more time to stay within its velocity and acceleration limits
 from __future__ import annotations
 
 import zipfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -41,8 +41,8 @@ class JointPlan:
     ik_pos_err_m: np.ndarray
     ik_rot_err_rad: np.ndarray
     reachable: np.ndarray
-    tool_plan_times: np.ndarray | None = None
-    """The ToolPlan's time (s) of each waypoint before retiming; None: the same as `times`."""
+    tool_plan_times: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """The ToolPlan's time (s) of each waypoint before retiming; empty: the same as `times`."""
 
     def __post_init__(self) -> None:
         times = as_array(self.times, (None,), "times")
@@ -57,7 +57,7 @@ class JointPlan:
         reach = np.asarray(self.reachable)
         if reach.shape != (n,):
             raise ShapeError(f"reachable: expected shape ({n},), got {reach.shape}")
-        if self.tool_plan_times is None:
+        if self.tool_plan_times is None or np.size(self.tool_plan_times) == 0:
             planned = times.copy()
         else:
             planned = as_array(self.tool_plan_times, (n,), "tool_plan_times")
@@ -135,5 +135,5 @@ class JointPlan:
             ik_pos_err_m=data["ik_pos_err_m"],
             ik_rot_err_rad=data["ik_rot_err_rad"],
             reachable=data["reachable"],
-            tool_plan_times=data.get("tool_plan_times"),
+            tool_plan_times=data.get("tool_plan_times", np.zeros(0)),
         )

@@ -2,7 +2,8 @@
 
 The limits are read here from their sources, not from the code under test: ranges and velocities
 from example-robot-data's `panda.urdf` (xml.etree), accelerations and jerks from the Franka
-Emika Panda datasheet (FCI "Robot and interface specifications"). `joint_plan.npz` is
+Emika Panda datasheet (FCI "Robot and interface specifications"); for the UR5, 180 deg/s (its
+datasheet) and 40 rad/s^2 (the largest joint acceleration its controller accepts, ur_rtde). `joint_plan.npz` is
 differentiated here by finite differences on its own timestamps.
 """
 
@@ -17,6 +18,9 @@ import pytest
 
 from tcidm_core import ToolPlan
 from tcidm_core.cli import main
+from tcidm_core.demos.melody import load_melody
+from tcidm_core.demos.xylophone import strike_plan
+from tcidm_core.demos.xylophone_chain import head_radius_of, xylophone_of
 from tcidm_core.ik.base import ArmLimits
 from tcidm_core.ik.retime import retime
 from tcidm_core.registry import load_registry
@@ -91,6 +95,25 @@ def test_the_demo_joint_plan_is_within_the_datasheet_limits(tmp_path: Path) -> N
     assert timing["retimed"]["acceleration"]["samples_over"] == 0
     assert timing["duration_s"]["retimed"] > timing["duration_s"]["planned"]
     assert timing["segments"] and all(s["added_s"] > 0 for s in timing["segments"])
+    # the simulation replayed the retimed plan, not the ToolPlan's clock
+    assert report["sim"]["duration_s"] == pytest.approx(timing["duration_s"]["retimed"])
+
+
+def test_a_fast_melody_on_the_ur5_pair_is_retimed_within_the_ur5_limits() -> None:
+    """The twinkle melody's strikes, planned three times faster than written: over the UR5
+    limits as planned; the emitted plan is within pi rad/s (datasheet, 180 deg/s) and
+    40 rad/s^2 (the controller's accepted maximum)."""
+    ur5s = load_registry().create("ur5_dual_mallets")
+    melody = load_melody(Path(__file__).parents[1] / "examples" / "melodies" / "twinkle.txt")
+    plan = strike_plan(ur5s, xylophone_of(ur5s), melody.notes[:4], head_radius_of(ur5s))
+    fast = ToolPlan(fps=3 * plan.fps, times=plan.times / 3.0, tools=plan.tools)
+    jp = ur5s.solve(fast, ur5s.home_q)
+    assert len(jp.joint_names) == 12
+    _, a_plan, _ = rates(jp.q, jp.tool_plan_times)
+    assert np.abs(a_plan).max() > 40.0
+    v, a, _ = rates(jp.q, jp.times)
+    assert np.abs(v).max() <= np.pi * (1 + 1e-6)
+    assert np.abs(a).max() <= 40.0 * (1 + 1e-6)
 
 
 @pytest.mark.parametrize("name", sorted(PERCEIVED))

@@ -46,6 +46,8 @@ def rate_limits(
     acceleration: list[float] = []
     jerk: list[float] | None = []
     for arm, joints in arms:
+        if not joints:  # e.g. a floating hand: nothing to limit
+            continue
         where = f"[limits.{arm}]"
         sub = table.get(arm)
         if not isinstance(sub, dict):

@@ -178,7 +178,7 @@ def timing_summary(
     planned_h = np.diff(planned_times_s)
     slowdown = np.diff(times_s) / planned_h
     stretched = slowdown > 1.01
-    segments = []
+    segments: list[dict[str, Any]] = []
     k = 0
     while k < n - 1:
         if not stretched[k]:
@@ -201,7 +201,7 @@ def timing_summary(
             }
         )
         k = end + 1
-    segments.sort(key=lambda s: -s["added_s"])
+    segments.sort(key=lambda seg: -float(seg["added_s"]))
     duration = {
         "planned": float(planned_times_s[-1] - planned_times_s[0]),
         "retimed": float(times_s[-1] - times_s[0]),

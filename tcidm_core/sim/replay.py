@@ -48,6 +48,7 @@ class ReplayResult:
     def summary(self) -> dict[str, Any]:
         return {
             "waypoints": int(self.times.shape[0]),
+            "duration_s": float(self.times[-1] - self.times[0]) if self.times.size else 0.0,
             "tracking_pos_err_mm": {
                 "mean": float(self.pos_err_m.mean() * 1e3),
                 "max": float(self.pos_err_m.max() * 1e3),
