@@ -116,6 +116,9 @@ class Embodiment(ABC):
     @cached_property
     def limits(self) -> ArmLimits:
         """Every joint limit: `kinematic_limits` with the `[limits]` accelerations and jerks."""
+        if not self.joint_names:  # e.g. a floating hand: no arm joints, nothing to read
+            none = np.zeros(0)
+            return ArmLimits((), none, none, none, none)
         return replace(
             self.kinematic_limits(),
             acceleration=self.rate_limits.acceleration,

@@ -73,8 +73,7 @@ def retime(q: np.ndarray, times_s: np.ndarray, limits: ArmLimits) -> np.ndarray:
 
     The result starts at `times_s[0]`, is never faster than the plan between any two waypoints
     and keeps finite-difference velocities, accelerations and (where limited) jerks within
-    `limits`. Needs
-    `limits.acceleration`; plans of fewer than 3 waypoints keep their times.
+    `limits`. Needs `limits.acceleration`; plans of fewer than 3 waypoints keep their times.
     """
     q = np.asarray(q, dtype=np.float64)
     times_s = np.asarray(times_s, dtype=np.float64)
@@ -117,7 +116,10 @@ def _toppra_intervals(q: np.ndarray, times_s: np.ndarray, limits: ArmLimits) -> 
     # Keep the plan's own speed at both ends where feasible (a plan within its limits is then
     # unchanged); else start and end at rest.
     for sd_ends in (1.0 - 1e-6, 0.0):
-        _, sd, _ = instance.compute_parameterization(sd_ends, sd_ends)
+        try:
+            _, sd, _ = instance.compute_parameterization(sd_ends, sd_ends)
+        except (ValueError, np.linalg.LinAlgError):  # a degenerate path: the stretch pass acts
+            return None
         if sd is not None and np.all(np.isfinite(sd)):
             break
     else:
