@@ -165,7 +165,21 @@ def test_joint_plan_round_trips_through_npz(tmp_path: Path) -> None:
             "ik_pos_err_m",
             "ik_rot_err_rad",
             "reachable",
+            "tool_plan_times",
         }
+    np.testing.assert_array_equal(back.tool_plan_times, plan.times)
+
+
+def test_a_joint_plan_file_without_tool_plan_times_loads_with_its_own_times(
+    tmp_path: Path,
+) -> None:
+    plan = _joint_plan()
+    plan.save(tmp_path)
+    with np.load(tmp_path / "joint_plan.npz") as npz:
+        old = {k: npz[k] for k in npz.files if k != "tool_plan_times"}
+    np.savez(tmp_path / "old.npz", **old)
+    back = JointPlan.load(tmp_path / "old.npz")
+    np.testing.assert_array_equal(back.tool_plan_times, plan.times)
 
 
 def test_joint_plan_with_wrong_joint_count_is_rejected() -> None:
