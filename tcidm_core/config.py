@@ -1,8 +1,10 @@
 """Embodiment configs (each plugin's `<name>.toml`, package data): declarative choices validated with specific errors.
 
 Tables: `[embodiment]` (name, plugin-specific keys), `[tools]` (ToolPlan tool -> arm), `[ik]`
-(`IKSettings`), `[effector]` (head and its options), `[sim]`, and plugin-specific tables such as
-`[mount]`; `[collision]` (`CollisionSettings`). Overrides `--set ik.backend=placo` apply dotted keys on top of the file.
+(`IKSettings`), `[limits]` (joint accelerations and jerks per arm, `ik/rate_limits.py`),
+`[effector]` (head and its options), `[sim]`, `[collision]` (`CollisionSettings`), and
+plugin-specific tables such as `[mount]` (`EmbodimentEntry.tables`). Overrides
+`--set ik.backend=placo` apply dotted keys on top of the file.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ TABLES = (
     "embodiment",
     "tools",
     "ik",
+    "limits",
     "effector",
     "sim",
     "mount",
