@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tcidm_core.bench_perception import SCENARIOS, pose_errors
+from tcidm_core.bench.perception import SCENARIOS, pose_errors
 from tcidm_core.perception.bundle import load_bundle
 from tcidm_core.perception.settings import PerceptionSettings
 from tcidm_core.perception.solve.arm_silhouette import ArmSilhouetteRefiner

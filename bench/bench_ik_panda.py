@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tcidm_core.bench_ik import bench_ik, format_table
+from tcidm_core.bench.ik import bench_ik, format_table
 from tcidm_core.ik.base import IKBackend, IKSettings
 from tcidm_core.ik.mink_backend import MinkIK
 from tcidm_core.ik.placo_backend import PlacoIK

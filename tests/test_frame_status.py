@@ -10,7 +10,7 @@ import cv2
 import numpy as np
 import pytest
 
-from tcidm_core.bench_perception import pose_errors
+from tcidm_core.bench.perception import pose_errors
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.errors import PlanFormatError
 from tcidm_core.perception.bundle import load_bundle

@@ -28,7 +28,7 @@ def test_frame0_wrist_pose_comes_from_the_landmarks_and_depth_not_from_meta(
 ) -> None:
     import json
 
-    from tcidm_core.bench_perception import pose_errors
+    from tcidm_core.bench.perception import pose_errors
     from tcidm_core.camera import PinholeCamera
     from tcidm_core.errors import ToolNotVisibleError
     from tcidm_core.perception.hands.pipeline import tcp0_from_landmarks

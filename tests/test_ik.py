@@ -15,7 +15,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from tcidm_core.bench_ik import bench_ik, format_table
+from tcidm_core.bench.ik import bench_ik, format_table
 from tcidm_core.errors import IKError
 from tcidm_core.ik.base import ArmLimits, IKBackend, IKSettings, pose_errors, solve_trajectory
 from tcidm_core.ik.mink_backend import MinkIK

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tcidm_core.bench_perception import pose_errors
+from tcidm_core.bench.perception import pose_errors
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.perception.bundle import load_bundle
 from tcidm_core.perception.pipeline import perceive

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from tcidm_core import ToolPlan
-from tcidm_core.bench_perception import pose_errors
+from tcidm_core.bench.perception import pose_errors
 from tcidm_core.cli import main
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.errors import (
@@ -462,7 +462,7 @@ def test_unknown_tracker_backend_names_the_valid_ones(bundle_dir: Path, franka: 
 
 def test_bench_plots_the_condition_that_ran(franka: Embodiment, tmp_path: Path) -> None:
     """Without the 1 % flicker condition the plot is of the first condition run, and says so."""
-    from tcidm_core.bench_perception import run
+    from tcidm_core.bench.perception import run
 
     plot = tmp_path / "plot.png"
     table = run(

@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tcidm_core.bench_perception import pose_errors
-from tcidm_core.bench_randomized import CONDITIONS, format_table
+from tcidm_core.bench.perception import pose_errors
+from tcidm_core.bench.randomized import CONDITIONS, format_table
 from tcidm_core.perception.bundle import load_bundle
 from tcidm_core.perception.pipeline import perceive
 from tcidm_core.registry import load_registry

@@ -12,7 +12,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from tcidm_core.bench_perception import pose_errors
+from tcidm_core.bench.perception import pose_errors
 from tcidm_core.camera import PinholeCamera
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.perception.bundle import load_bundle

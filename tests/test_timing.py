@@ -83,7 +83,7 @@ def test_a_late_close_drops_the_cube_in_sim_and_the_moved_one_places_it(
     aligned, _ = align_to_rest(late, tool.T_base_tcp, plan.fps, max_lag_s=1.0)
 
     def run(aperture: np.ndarray) -> bool:
-        from tcidm_core.bench_pick_place import with_aperture
+        from tcidm_core.bench.pick_place import with_aperture
 
         return run_pick_place(franka, plan=with_aperture(plan, aperture, stroke)).success
 

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from tcidm_core.bench_perception import pose_errors
+from tcidm_core.bench.perception import pose_errors
 from tcidm_core.errors import TcidmError
 from tcidm_core.heads.metrics import score_aperture
 
@@ -342,7 +342,7 @@ def pick_place_scene(spec: PickPlaceSpec) -> dict[str, Any]:
     """Render a randomized scene's whole plan with 1 % correlated relative depth, perceive it
     (the configured aperture head), solve IK and execute beside the cube in MuJoCo; success is
     the cube lifted and placed within 2 cm, from the video alone."""
-    from tcidm_core.bench_pick_place import with_aperture
+    from tcidm_core.bench.pick_place import with_aperture
     from tcidm_core.demos.pick_place import run_pick_place
     from tcidm_core.perception.bundle import load_bundle
     from tcidm_core.perception.pipeline import perceive

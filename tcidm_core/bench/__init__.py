@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tcidm_core.bench_ik import bench_ik, format_table
+from tcidm_core.bench.ik import bench_ik, format_table
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.errors import TcidmError
 from tcidm_core.ik.base import IKBackend
@@ -22,7 +22,7 @@ def run_bench(what: str, registry: Registry, args: argparse.Namespace) -> str:
     if what == "ik":
         return bench_ik_embodiment(registry, args.embodiment, args.waypoints, list(args.set or []))
     if what == "perception" and args.suite == "randomized":
-        from tcidm_core.bench_randomized import run as run_randomized
+        from tcidm_core.bench.randomized import run as run_randomized
 
         plot = Path(args.plot)
         return run_randomized(
@@ -38,7 +38,7 @@ def run_bench(what: str, registry: Registry, args: argparse.Namespace) -> str:
             tuple(args.set or ()),
         )
     if what == "perception":
-        from tcidm_core.bench_perception import run
+        from tcidm_core.bench.perception import run
         from tcidm_core.cli_args import parse_size
 
         width, height = parse_size(args.size)
@@ -58,7 +58,7 @@ def run_bench(what: str, registry: Registry, args: argparse.Namespace) -> str:
         )
         return f"{table}\nplot of one scenario: {plot}"
     if what == "pick-place" and args.suite == "randomized":
-        from tcidm_core.bench_randomized import run_pick_place_suite
+        from tcidm_core.bench.randomized import run_pick_place_suite
         from tcidm_core.cli_args import parse_size
 
         width, height = parse_size(args.size)
@@ -73,14 +73,14 @@ def run_bench(what: str, registry: Registry, args: argparse.Namespace) -> str:
             tuple(args.set or ()),
         )
     if what in ("pick-place", "gripper-head"):
-        from tcidm_core.bench_pick_place import run as run_pick_place
+        from tcidm_core.bench.pick_place import run as run_pick_place
         from tcidm_core.cli_args import parse_size
 
         width, height = parse_size(args.size)
         overrides = [*(args.set or []), "effector.source=geometric"]
         embodiment = registry.create(args.embodiment, overrides=overrides)
         cache = Path(args.cache or "tcidm_out/bench_scenes")
-        from tcidm_core.bench_randomized import fresh_first_seed
+        from tcidm_core.bench.randomized import fresh_first_seed
 
         randomized = args.suite == "randomized"  # gripper-head only: pick-place returned above
         first = fresh_first_seed() if randomized else 1000
@@ -95,7 +95,7 @@ def run_bench(what: str, registry: Registry, args: argparse.Namespace) -> str:
             scene="randomized" if randomized else "demo",
         )
     if what == "parallel":
-        from tcidm_core.bench_parallel import run as run_parallel
+        from tcidm_core.bench.parallel import run as run_parallel
 
         return run_parallel(
             args.embodiment,
