@@ -471,3 +471,23 @@ def test_bench_plots_the_condition_that_ran(franka: Embodiment, tmp_path: Path) 
     assert plot.is_file() and cv2.imread(str(plot)) is not None
     rows = [line.split() for line in table.splitlines() if line.startswith("exact")]
     assert [r[1] for r in rows] == ["default", "paper", "2D"], table
+
+
+def test_perceive_defaults_to_the_embodiments_perception_table(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """`tcidm demo` and the benches call `perceive` without settings: the config's
+    `[perception]` (and `--set perception.*`) must still apply."""
+    import tcidm_core.perception.pipeline as pipeline
+
+    seen: list[str] = []
+
+    def stop(bundle: object, depth: str, *args: object) -> None:
+        seen.append(depth)
+        raise RuntimeError("stop")
+
+    monkeypatch.setattr(pipeline, "apply_depth_backend", stop)
+    franka = load_registry().create("franka_2f85", overrides=["perception.depth=depth_anything"])
+    with pytest.raises(RuntimeError, match="stop"):
+        pipeline.perceive(None, franka)  # type: ignore[arg-type]
+    assert seen == ["depth_anything"]

@@ -151,9 +151,11 @@ def perceive(
 ) -> PerceptionResult:
     """Recover every tool's TCP trajectory (base frame) from a plan bundle.
 
+    `settings`: default, the embodiment's `[perception]` table (with its `--set` overrides).
     `backends`: perception backends by "role:name" (default: those the plugins register).
     """
-    settings = settings or PerceptionSettings()
+    if settings is None:
+        settings = perception_settings(embodiment.config.table("perception"))
     bundle = apply_depth_backend(
         bundle, settings.depth, settings.backend_options.get(settings.depth, {}), backends
     )
