@@ -607,7 +607,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--methods",
         default="expert,oracle,tcidm,paper",
-        help="metaworld: which of expert, oracle, tcidm, paper (oracle alone films nothing)",
+        help="metaworld: which of expert, oracle, tcidm, paper, franka_oracle (the oracle on the Franka + 2F-85, Sawyer removed), franka_tcidm (oracle alone films nothing)",
     )
     p.add_argument("--out", help="metaworld: output folder (default tcidm_out/bench_metaworld)")
     p.set_defaults(func=cmd_bench)

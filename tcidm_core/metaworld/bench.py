@@ -5,7 +5,9 @@ filmed (`film.py`); then, each in a fresh environment of the same seed, through 
 (`sawyer_metaworld`) and tracking controller (`replay.py`):
 - `oracle`: the true TCP trajectory and gripper state at the video's frames;
 - `tcidm`: the ToolPlan perceived from the video with the embodiment's perception settings;
-- `paper`: the paper-faithful perception variant (`solver = "topk"`) on the same bundle.
+- `paper`: the paper-faithful perception variant (`solver = "topk"`) on the same bundle;
+- `franka_oracle`, `franka_tcidm`: the oracle and the `tcidm` plan executed by the Franka +
+  2F-85 in the task's scene with the Sawyer removed (`cross.py`, `cross_replay.py`).
 Each perceived plan's TCP error against the truth is reported (mean over frames, cm / deg).
 Episodes are independent: `run_episode(spec)` is a picklable top-level function over
 `EpisodeSpec`s, run in this process (`--workers 1`, the default) or as Ray tasks
@@ -31,11 +33,11 @@ from tcidm_core.geometry import rotation_angle_rad
 from tcidm_core.metaworld.env import CAMERAS
 from tcidm_core.metaworld.film import DEPTH_MODES, FilmOptions, T_hand_tcp, film_expert
 from tcidm_core.metaworld.replay import replay_plan
-from tcidm_core.metaworld.tasks import LEVELS, difficulty, parse_tasks
+from tcidm_core.metaworld.report import METHODS, VIDEO_METHODS, format_table, plot
+from tcidm_core.metaworld.tasks import difficulty, parse_tasks
 
 EMBODIMENT = "sawyer_metaworld"
-METHODS = ("expert", "oracle", "tcidm", "paper")
-VIDEO_METHODS = ("tcidm", "paper")
+CROSS_EMBODIMENT = "franka_2f85"
 
 
 @dataclass(frozen=True)
@@ -57,6 +59,13 @@ def _embodiment() -> Embodiment:
     from tcidm_core.registry import load_registry
 
     return load_registry().create(EMBODIMENT)
+
+
+@lru_cache(maxsize=1)
+def _cross_embodiment() -> Embodiment:
+    from tcidm_core.registry import load_registry
+
+    return load_registry().create(CROSS_EMBODIMENT)
 
 
 def run_episode(spec: EpisodeSpec) -> dict[str, Any]:
@@ -82,7 +91,7 @@ def _episode(spec: EpisodeSpec) -> dict[str, Any]:
 
     robot = _embodiment()
     out = Path(spec.out_dir)
-    video = any(m in VIDEO_METHODS for m in spec.methods)
+    video = any(m in (*VIDEO_METHODS, "franka_tcidm") for m in spec.methods)
     options = FilmOptions(
         camera=spec.camera, width=spec.width, height=spec.height, depth=spec.depth, video=video
     )
@@ -94,22 +103,26 @@ def _episode(spec: EpisodeSpec) -> dict[str, Any]:
     stroke = robot.gripper_stroke_m(tool) or 1.0
     from tcidm_core.effector import GripperState
 
-    if "oracle" in spec.methods:
+    if {"oracle", "franka_oracle"} & set(spec.methods):
         plan = ToolPlan.single(
             tool,
             truth.times,
             truth.T_base_tcp,
             GripperState.from_metres(np.clip(truth.aperture_m, 0.0, stroke), stroke),
         )
-        rep = replay_plan(robot, spec.task, spec.seed, plan, truth.q[0], T_ht)
-        row.update(_replay_row("oracle", rep))
+        if "oracle" in spec.methods:
+            rep = replay_plan(robot, spec.task, spec.seed, plan, truth.q[0], T_ht)
+            row.update(_replay_row("oracle", rep))
+        if "franka_oracle" in spec.methods:
+            row.update(_cross("franka_oracle", spec, plan))
     if not video:
         return row
     bundle = load_bundle(out / "bundle")
     base = perception_settings(robot.config.table("perception"))
     variants = {"tcidm": base, "paper": dataclasses.replace(base, solver="topk")}
     for method, settings in variants.items():
-        if method not in spec.methods:
+        cross = method == "tcidm" and "franka_tcidm" in spec.methods
+        if method not in spec.methods and not cross:
             continue
         t0 = time.perf_counter()
         result = perceive(bundle, robot, settings)
@@ -120,10 +133,19 @@ def _episode(spec: EpisodeSpec) -> dict[str, Any]:
             100 * np.linalg.norm(T[:, :3, 3] - truth.T_base_tcp[:, :3, 3], axis=1).mean()
         )
         row[f"{method}_err_deg"] = float(np.mean(_angle_deg(T, truth.T_base_tcp)))
-        q0 = bundle.q0 if bundle.q0 is not None else robot.home_q
-        rep = replay_plan(robot, spec.task, spec.seed, result.plan, q0, T_ht)
-        row.update(_replay_row(method, rep))
+        if cross:
+            row.update(_cross("franka_tcidm", spec, result.plan))
+        if method in spec.methods:
+            q0 = bundle.q0 if bundle.q0 is not None else robot.home_q
+            rep = replay_plan(robot, spec.task, spec.seed, result.plan, q0, T_ht)
+            row.update(_replay_row(method, rep))
     return row
+
+
+def _cross(method: str, spec: EpisodeSpec, plan: Any) -> dict[str, Any]:
+    from tcidm_core.metaworld.cross_replay import cross_row, execute_cross
+
+    return cross_row(method, execute_cross(_cross_embodiment(), spec.task, spec.seed, plan))
 
 
 def _replay_row(method: str, rep: Any) -> dict[str, Any]:
@@ -201,78 +223,6 @@ def parse_seeds(text: str) -> list[int]:
         return [int(v) for v in text.split(",") if v.strip()]
     except ValueError:
         raise ConfigError(f"--seeds {text!r}: expected N, N,M,... or N-M") from None
-
-
-def _rate(rows: list[dict[str, Any]], method: str) -> tuple[int, int]:
-    done = [r for r in rows if method in r]
-    return sum(bool(r[method]) for r in done), len(done)
-
-
-def format_table(rows: list[dict[str, Any]], methods: tuple[str, ...]) -> str:
-    """Markdown: success per task (solved / episodes), per level and overall; TCP errors."""
-    shown = [m for m in METHODS if m in methods]
-    errs = [m for m in VIDEO_METHODS if m in methods]
-    head = ["task", "level", *shown, *[f"{m} TCP err cm / deg" for m in errs]]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-
-    def line(name: str, level: str, group: list[dict[str, Any]]) -> str:
-        cells = [name, level]
-        for m in shown:
-            k, n = _rate(group, m)
-            cells.append(f"{k}/{n}" if n else "-")
-        for m in errs:
-            e = [r[f"{m}_err_cm"] for r in group if f"{m}_err_cm" in r]
-            d = [r[f"{m}_err_deg"] for r in group if f"{m}_err_deg" in r]
-            cells.append(f"{np.mean(e):.2f} / {np.mean(d):.1f}" if e else "-")
-        return "| " + " | ".join(cells) + " |"
-
-    tasks = sorted({r["task"] for r in rows}, key=lambda t: (LEVELS.index(difficulty(t)), t))
-    for task in tasks:
-        lines.append(line(task, difficulty(task), [r for r in rows if r["task"] == task]))
-    for level in LEVELS:
-        group = [r for r in rows if r["level"] == level]
-        if group:
-            lines.append(line(f"**{level}**", "", group))
-    lines.append(line("**all**", "", rows))
-    failed = [r for r in rows if "error" in r]
-    for r in failed:
-        lines.append(f"\nepisode {r['task']} seed {r['seed']} {r['camera']} failed: {r['error']}")
-    return "\n".join(lines)
-
-
-def plot(rows: list[dict[str, Any]], methods: tuple[str, ...], path: Path) -> None:
-    """Success per task (bars per method), tasks grouped by Meta-World's difficulty split."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    shown = [m for m in METHODS if m in methods]
-    tasks = sorted({r["task"] for r in rows}, key=lambda t: (LEVELS.index(difficulty(t)), t))
-    x = np.arange(len(tasks))
-    width = 0.8 / max(len(shown), 1)
-    fig, ax = plt.subplots(figsize=(max(6.0, 0.45 * len(tasks) + 2), 4))
-    for i, m in enumerate(shown):
-        rates = []
-        for t in tasks:
-            k, n = _rate([r for r in rows if r["task"] == t], m)
-            rates.append(k / n if n else np.nan)
-        ax.bar(x + (i - (len(shown) - 1) / 2) * width, rates, width, label=m)
-    prev = None
-    for i, t in enumerate(tasks):
-        level = difficulty(t)
-        if level != prev:
-            if prev is not None:
-                ax.axvline(i - 0.5, color="0.5", lw=0.8)
-            ax.text(i - 0.4, 1.08, level, fontsize=8)
-            prev = level
-    ax.set_xticks(x, [t.removesuffix("-v3") for t in tasks], rotation=70, fontsize=7)
-    ax.set_ylim(0, 1.15)
-    ax.set_ylabel("Meta-World success")
-    ax.legend(fontsize=7, loc="lower left")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 def run(
