@@ -21,6 +21,7 @@ import numpy as np
 
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.errors import ConfigError
+from tcidm_core.ik.base import solve_trajectory
 from tcidm_core.joint_plan import JointPlan
 from tcidm_core.metaworld.cross import PREFIX, CrossScene, T_world_base, cross_scene
 from tcidm_core.metaworld.env import CONTROL_HZ
@@ -44,6 +45,28 @@ def plan_in_base(plan: ToolPlan, T_base: np.ndarray) -> ToolPlan:
     T_inv = np.linalg.inv(T_base)
     tools = tuple(replace(t, T_base_tcp=T_inv @ t.T_base_tcp) for t in plan.tools)
     return replace(plan, tools=tools)
+
+
+def start_q(embodiment: Embodiment, plan: ToolPlan) -> np.ndarray:
+    """The arm's start (rad): IK of the first waypoint (`plan` in the base frame) from the home
+    posture and from home with the last joint a quarter turn either way (the tool turned about
+    its approach axis, within limits); the solution with the smallest residual, then the one
+    nearest home."""
+    home, lim = embodiment.home_q, embodiment.limits
+    targets = {embodiment.tcp_frame(t.name): t.T_base_tcp[:1] for t in plan.tools}
+    best: tuple[float, float, np.ndarray] | None = None
+    for turn in (0.0, np.pi / 2, -np.pi / 2):
+        seed = home.copy()
+        seed[-1] = np.clip(seed[-1] + turn, lim.lower[-1], lim.upper[-1])
+        sol = solve_trajectory(
+            embodiment.ik_backend, targets, plan.times[:1], lim, embodiment.config.ik, None, seed
+        )
+        tol = embodiment.config.ik.pos_tol_m
+        key = (max(float(sol.pos_err_m[0]), tol), float(np.linalg.norm(sol.q[0] - home)))
+        if best is None or key < best[:2]:
+            best = (*key, sol.q[0])
+    assert best is not None
+    return best[2]
 
 
 @dataclass(frozen=True)
@@ -77,7 +100,8 @@ def execute_cross(
             f"cross-embodiment Meta-World: need a plan of one gripper tool, got tools "
             f"{[(t.name, t.effector.type) for t in plan.tools]}"
         )
-    joint_plan = embodiment.solve(plan_in_base(plan, T_base))
+    plan_b = plan_in_base(plan, T_base)
+    joint_plan = embodiment.solve(plan_b, q0=start_q(embodiment, plan_b))
     scene = cross_scene(task, seed, embodiment, joint_plan.q[0], T_base)
     try:
         return _run(scene, plan, joint_plan, max_steps)
