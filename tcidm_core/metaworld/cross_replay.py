@@ -27,12 +27,31 @@ from tcidm_core.metaworld.cross import PREFIX, CrossScene, T_world_base, cross_s
 from tcidm_core.metaworld.env import CONTROL_HZ
 from tcidm_core.tool_plan import ToolPlan
 
+PAD_TCP = True
+"""Servo the pads' midpoint, not the fixed `tcp` site, onto the plan (`pad_shift`)."""
 SETTLE_MIN_STEPS = 4
 SETTLE_MAX_STEPS = 80
 SETTLE_VEL = 0.05
 """Blocking gripper commands: after the command changes the plan's clock stops until the
 effector actuators move slower than `SETTLE_VEL` (their unit / s: rad/s for the 2F-85's
 driver), after at least `SETTLE_MIN_STEPS` and at most `SETTLE_MAX_STEPS` control steps (1 s)."""
+
+
+def pad_shift(scene: CrossScene, tool: str) -> np.ndarray:
+    """Joint offset (rad) that puts the pads' midpoint (`env.tcp_center`, where the Sawyer's TCP
+    is) where the fixed `tcp` site would be: the 2F-85's pads travel 18 mm along the approach axis
+    over the stroke, so a closing grip would drag a part into the table. One least-squares step
+    of the site's 6-D Jacobian over the arm joints (position along the TCP z only)."""
+    model, data = scene.model, scene.data
+    site = model.site(PREFIX + scene.embodiment.arm_for(tool).tcp_site).id
+    z = data.site_xmat[site].reshape(3, 3)[:, 2]
+    offset = float(np.dot(scene.env.tcp_center - data.site_xpos[site], z))
+    jacp, jacr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
+    mujoco.mj_jacSite(model, data, jacp, jacr, site)
+    dofs = [model.jnt_dofadr[model.joint(PREFIX + j).id] for j in scene.embodiment.joint_names]
+    J = np.vstack([jacp[:, dofs], jacr[:, dofs]])
+    twist = np.concatenate([-offset * z, np.zeros(3)])
+    return np.asarray(np.linalg.lstsq(J, twist, rcond=None)[0])
 
 
 def _frame(times: np.ndarray, t: float) -> int:
@@ -144,7 +163,8 @@ def _run(
             )
             held = -1 if settled or held >= SETTLE_MAX_STEPS else held + 1
         t_ref = tau if held >= 0 else tau + dt
-        data.ctrl[arm] = [np.interp(t_ref, times, joint_plan.q[:, j]) for j in range(n_arm)]
+        q_ref = np.array([np.interp(t_ref, times, joint_plan.q[:, j]) for j in range(n_arm)])
+        data.ctrl[arm] = q_ref + (pad_shift(scene, tool.name) if PAD_TCP else 0.0)
         if extra:
             data.ctrl[extra] = eff[k]
         if tau <= times[-1]:
