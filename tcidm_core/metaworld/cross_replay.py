@@ -8,7 +8,9 @@ puts its hand at the start), its joint servos follow the embodiment's joint plan
 gripper its own command from the plan's aperture (`binary_grip` with the plugin's `[effector]`
 thresholds). Gripper commands are blocking, as on a real robot: after a change the plan's clock
 stops until the gripper has settled (at most 1 s), since the 2F-85 closes in about 0.6 s where
-Meta-World's expert lifts right after closing. Meta-World's `evaluate_state` decides each step.
+Meta-World's expert lifts right after closing. The arm servos the pads' midpoint (where the
+Sawyer's TCP is, `env.tcp_center`) onto the plan, not the fixed `tcp` site (`pad_shift`).
+Meta-World's `evaluate_state` decides each step.
 """
 
 from __future__ import annotations
