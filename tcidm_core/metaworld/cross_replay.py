@@ -98,7 +98,8 @@ class CrossExecution:
     success_step: int | None
     steps: int
     tcp_err_m: np.ndarray
-    """Per control step while the plan runs: |planned - achieved TCP position| (m)."""
+    """Per control step while the plan runs: |planned - achieved TCP position| (m); the achieved
+    TCP is the pads' midpoint with `PAD_TCP`, else the `tcp` site."""
     unreachable: int
     """Waypoints whose IK residual exceeded the embodiment's `[ik]` tolerances."""
 
@@ -171,7 +172,8 @@ def _run(
             data.ctrl[extra] = eff[k]
         if tau <= times[-1]:
             p_ref = np.array([np.interp(tau, times, p_plan[:, i]) for i in range(3)])
-            errors.append(float(np.linalg.norm(p_ref - scene.tcp_world(tool.name))))
+            p_now = env.tcp_center if PAD_TCP else scene.tcp_world(tool.name)
+            errors.append(float(np.linalg.norm(p_ref - p_now)))
         mujoco.mj_step(model, data, nstep=env.frame_skip)
         mujoco.mj_rnePostConstraint(model, data)
         step += 1
