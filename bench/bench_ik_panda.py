@@ -10,6 +10,7 @@ orientation over the whole trajectory, so fewer waypoints mean faster motion per
 from __future__ import annotations
 
 import argparse
+import sys
 import tempfile
 from dataclasses import replace
 from pathlib import Path
@@ -20,8 +21,10 @@ from tcidm_core.bench.ik import bench_ik, format_table
 from tcidm_core.ik.base import IKBackend, IKSettings
 from tcidm_core.ik.mink_backend import MinkIK
 from tcidm_core.ik.placo_backend import PlacoIK
-from tcidm_core.ik.testing_robots import build_bare_panda
 from tcidm_core.motion import wobble_trajectory
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # the test fixtures' robots
+from ik_robots import build_bare_panda  # noqa: E402
 
 FPS = 30.0
 

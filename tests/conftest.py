@@ -5,8 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-
-from tcidm_core.ik.testing_robots import ArmIKRobot, build_bare_panda
+from ik_robots import ArmIKRobot, build_bare_panda
 
 
 def build_panda_ik_robot(tmp_dir: Path) -> ArmIKRobot:

@@ -14,13 +14,13 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 import pytest
+from ik_robots import ArmIKRobot
 
 from tcidm_core.bench.ik import bench_ik, format_table
 from tcidm_core.errors import IKError
 from tcidm_core.ik.base import ArmLimits, IKBackend, IKSettings, pose_errors, solve_trajectory
 from tcidm_core.ik.mink_backend import MinkIK
 from tcidm_core.ik.placo_backend import PlacoIK
-from tcidm_core.ik.testing_robots import ArmIKRobot
 from tcidm_core.motion import Keyframe, sample_keyframes, wobble_trajectory
 from tcidm_core.urdf import load_urdf, mjspec_from_urdf
 
