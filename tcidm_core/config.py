@@ -40,7 +40,7 @@ PLUGIN_TABLES = ("mount", "model")
 """Tables whose schema the plugin declares (`EmbodimentEntry.tables`); the others are the core's.
 `EmbodimentEntry.tables["effector"]` declares the plugin's own keys of `[effector]`."""
 CORE_EFFECTOR_KEYS = {
-    "gripper": ("head", "source", "encoder", "weights", "checkpoint", "rest_align_s"),
+    "gripper": ("head", "source", "encoder", "weights", "checkpoint", "rest_align_s", "held_check"),
     "hand": ("head",),
     "none": ("head",),
 }

@@ -344,6 +344,8 @@ def pick_place_scene(spec: PickPlaceSpec) -> dict[str, Any]:
     the cube lifted and placed within 2 cm, from the video alone."""
     from tcidm_core.bench.pick_place import with_aperture
     from tcidm_core.demos.pick_place import run_pick_place
+    from tcidm_core.effector import GripperState
+    from tcidm_core.heads.timing import align_to_rest
     from tcidm_core.perception.bundle import load_bundle
     from tcidm_core.perception.pipeline import perceive
     from tcidm_core.registry import load_registry
@@ -375,16 +377,26 @@ def pick_place_scene(spec: PickPlaceSpec) -> dict[str, Any]:
         )
 
     outcome = execute(result.plan)
-    # The same perceived TCP with the aperture heads' own timing, and with the true aperture.
+    # The same perceived TCP with the heads' own aperture (no held check, no timing by rests),
+    # with the timing alone, and with the true aperture.
     track = result.plan.tools[0]
     stroke = float(embodiment.gripper_stroke_m(track.name) or 0.0)
-    before = result.effector_heads[track.name].get("timing", {}).get("aperture_before")
-    untimed = execute(with_aperture(result.plan, np.asarray(before), stroke)) if before else outcome
+    heads = result.effector_heads[track.name]
+    raw = heads.get("held", heads.get("timing", {})).get("aperture_before")
+    if raw is None:
+        assert isinstance(track.effector, GripperState)
+        raw = track.effector.aperture
+    raw = np.asarray(raw, dtype=np.float64)
+    lag_s = embodiment.config.gripper_head.rest_align_s
+    timed, _ = align_to_rest(raw, track.T_base_tcp, result.plan.fps, lag_s)
+    own = execute(with_aperture(result.plan, raw, stroke))
+    timing_only = execute(with_aperture(result.plan, timed, stroke))
     true_aperture = execute(with_aperture(result.plan, truth.aperture, stroke))
     return {
         "seed": spec.seed,
         "success": bool(outcome.success),
-        "success_untimed": bool(untimed.success),
+        "success_own": bool(own.success),
+        "success_timing_only": bool(timing_only.success),
         "success_true_aperture": bool(true_aperture.success),
         "final_error_cm": float(outcome.final_error_m * 100),
         "pos_mean": float(dp.mean()),
@@ -424,25 +436,28 @@ def run_pick_place_suite(
         f"randomized pick-and-place from video: {embodiment}, {scenes} fresh scenes from seed "
         f"{first_seed}, {width}x{height}, relative depth with 1 % correlated error",
         f"{'seed':>10} {'result':>7} {'placed cm':>9} {'TCP cm':>7} {'deg':>6} {'ms/fr':>6} "
-        f"{'untimed':>8} {'true ap.':>8}",
+        f"{'heads':>6} {'timing':>6} {'true ap.':>8}",
     ]
-    ok = untimed = true_ap = 0
+    ok = own = timing_only = true_ap = 0
     for spec, res in zip(specs, results, strict=True):
         if not res.ok or res.value is None:
             lines.append(f"{spec.seed:>10} {'ERROR':>7} {res.error}")
             continue
         r = res.value
         ok += r["success"]
-        untimed += r["success_untimed"]
+        own += r["success_own"]
+        timing_only += r["success_timing_only"]
         true_ap += r["success_true_aperture"]
         lines.append(
             f"{r['seed']:>10} {'ok' if r['success'] else 'FAIL':>7} {r['final_error_cm']:9.1f} "
             f"{r['pos_mean']:7.2f} {r['rot_mean']:6.2f} {r['ms']:6.0f} "
-            f"{'ok' if r['success_untimed'] else 'FAIL':>8} "
+            f"{'ok' if r['success_own'] else 'FAIL':>6} "
+            f"{'ok' if r['success_timing_only'] else 'FAIL':>6} "
             f"{'ok' if r['success_true_aperture'] else 'FAIL':>8}"
         )
     lines.append(
-        f"success: {ok}/{scenes}; with the heads' own grip timing (rest_align_s = 0): "
-        f"{untimed}/{scenes}; with the true aperture on the perceived TCP: {true_ap}/{scenes}"
+        f"success: {ok}/{scenes} as shipped; with the heads' own aperture (no held check, no "
+        f"timing by rests): {own}/{scenes}; with the timing alone: {timing_only}/{scenes}; with "
+        f"the true aperture on the perceived TCP: {true_ap}/{scenes}"
     )
     return "\n".join(lines)

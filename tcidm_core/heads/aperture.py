@@ -23,7 +23,7 @@ from tcidm_core.effector import GripperState
 from tcidm_core.errors import ConfigError, MissingFileError
 from tcidm_core.heads.config import SOURCES, GripperHeadConfig
 from tcidm_core.heads.fusion import closing_axis_visibility, fuse_apertures
-from tcidm_core.heads.timing import align_to_rest
+from tcidm_core.heads.timing import align_to_rest, rest_mask
 
 if TYPE_CHECKING:
     from tcidm_core.embodiment import Embodiment
@@ -158,6 +158,11 @@ def estimate_aperture(
             f"tool {tool!r}: the geometric head needs depth at every frame; aperture held "
             "from frame 0 (use source = 'learned')"
         )
+    if config.source != "scripted" and config.held_check:
+        state, info["held"], held_warnings = _held(
+            state, bundle, embodiment, tool, T_base_tcp, stroke
+        )
+        warnings += [f"tool {tool!r}: {w}" for w in held_warnings]
     if config.source != "scripted" and config.rest_align_s > 0.0:
         state, info["timing"], timing_warnings = _timed(
             state, T_base_tcp, bundle.fps, config, stroke
@@ -188,3 +193,58 @@ def _timed(
         for a, b in moves
     ]
     return GripperState.from_metres(aligned * stroke_m, stroke_m), info, warnings
+
+
+def _held(
+    state: GripperState,
+    bundle: PlanBundle,
+    embodiment: Embodiment,
+    tool: str,
+    T_base_tcp: np.ndarray,
+    stroke: float,
+) -> tuple[GripperState, dict[str, Any], list[str]]:
+    """`state` corrected where the video shows the gap between the fingers moving with the tool
+    (held) or staying (empty) while the tool moves (`tcidm_core.heads.held`), what was judged per
+    motion, and a warning per corrected motion."""
+    from tcidm_core.heads.held import GapBox, apply_held, held_evidence, motions
+    from tcidm_core.perception.solve.tool_model import ToolModel
+
+    open_tool = ToolModel(embodiment, tool, stroke)
+    rest = rest_mask(T_base_tcp, bundle.fps)
+    evidence = held_evidence(
+        bundle.frames,
+        bundle.camera,
+        T_base_tcp,
+        bundle.fps,
+        GapBox.for_stroke(stroke),
+        lambda T: open_tool.mask(bundle.camera, T),
+        bundle.depth0_m,
+        rest,
+    )
+    before = np.asarray(state.aperture, dtype=np.float64)
+    aperture, judged = apply_held(before, motions(rest, evidence))
+    info = {
+        "aperture_before": [round(float(v), 4) for v in before],
+        "motions": [
+            {
+                "start": m.start,
+                "end": m.end,
+                "state": m.state,
+                "scored": m.scored,
+                "changed": m.changed,
+            }
+            for m in judged
+        ],
+    }
+    warnings = [
+        f"frames {m.start}-{m.end - 1}: what is between the fingers "
+        + (
+            "moved with the tool; the aperture read open there is set closed"
+            if m.state == "held"
+            else "stayed while the tool moved; the aperture read closed there is set open"
+        )
+        + f" ({m.changed} frames)"
+        for m in judged
+        if m.changed
+    ]
+    return GripperState.from_metres(aperture * stroke, stroke), info, warnings

@@ -8,6 +8,8 @@ encoder = "hog"      # hog (embedded) | dinov3 (needs checkpoint = "path/to/dino
 weights = ""         # "" = the weights the plugin ships; else a .safetensors path
 rest_align_s = 1.0   # move a transition read up to this long after a rest of the tool into
                      # that rest (`tcidm_core.heads.timing`); 0 = the heads' own timing
+held_check = false   # correct the aperture where what is between the fingers moved with the
+                     # tool (held) or stayed (empty) while it moved (`tcidm_core.heads.held`)
 ```
 Relative paths are taken from the current directory. Other keys of the table belong to the
 plugin (e.g. the 2F-85's `command`).
@@ -31,6 +33,7 @@ class GripperHeadConfig:
     weights: str = ""
     checkpoint: str = ""
     rest_align_s: float = 1.0
+    held_check: bool = False
 
     @classmethod
     def from_table(cls, table: dict[str, Any]) -> GripperHeadConfig:
@@ -59,7 +62,10 @@ class GripperHeadConfig:
             raise ConfigError(
                 f"[effector].rest_align_s: expected seconds in [0, 5] (0 = off), got {lag!r}"
             )
-        return cls(**values, rest_align_s=float(lag))
+        held_check = table.get("held_check", False)
+        if not isinstance(held_check, bool):
+            raise ConfigError(f"[effector].held_check: expected true or false, got {held_check!r}")
+        return cls(**values, rest_align_s=float(lag), held_check=held_check)
 
     def describe(self) -> dict[str, Any]:
         out: dict[str, Any] = {"source": self.source}
@@ -67,6 +73,7 @@ class GripperHeadConfig:
             out["encoder"] = self.encoder
         if self.source != "scripted":
             out["rest_align_s"] = self.rest_align_s
+            out["held_check"] = self.held_check
         return out
 
 
