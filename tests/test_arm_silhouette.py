@@ -19,8 +19,9 @@ from tcidm_core.embodiment import Embodiment
 from tcidm_core.perception.bundle import load_bundle
 from tcidm_core.perception.pipeline import perceive
 from tcidm_core.perception.settings import PerceptionSettings
+from tcidm_core.perception.solve.arm_chain import ArmModel
 from tcidm_core.perception.solve.arm_depth import ArmDepthFit
-from tcidm_core.perception.solve.arm_silhouette import ArmModel, ArmOptions, ArmSilhouetteRefiner
+from tcidm_core.perception.solve.arm_silhouette import ArmOptions, ArmSilhouetteRefiner
 from tcidm_core.perception.solve.silhouette import SUPERSAMPLE, contour_points
 from tcidm_core.perception.solve.tool_model import ToolModel, articulated_models
 from tcidm_core.perception.tracking.tracker import ToolTracker

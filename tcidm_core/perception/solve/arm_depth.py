@@ -19,7 +19,7 @@ import numpy as np
 from tcidm_core.camera import PinholeCamera
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.perception.depth.imaging import erode
-from tcidm_core.perception.solve.arm_silhouette import ArmModel
+from tcidm_core.perception.solve.arm_chain import ArmModel
 from tcidm_core.perception.solve.tool_model import ToolModel
 
 
