@@ -49,7 +49,8 @@ from tcidm_core.perception.solve.rigid import (
 )
 from tcidm_core.perception.solve.silhouette import SilhouetteRefiner
 from tcidm_core.perception.solve.tool_model import ToolModel, articulated_models
-from tcidm_core.perception.tracking.tracker import ToolTrace, ToolTracker, refine_multistart
+from tcidm_core.perception.tracking.multistart import refine_multistart
+from tcidm_core.perception.tracking.tracker import ToolTrace, ToolTracker
 from tcidm_core.registry import ComponentEntry
 from tcidm_core.tool_plan import ToolPlan, ToolTrack
 
