@@ -22,7 +22,7 @@ from tcidm_core.perception.settings import PerceptionSettings
 from tcidm_core.perception.solve.arm_chain import ArmModel
 from tcidm_core.perception.solve.arm_depth import ArmDepthFit
 from tcidm_core.perception.solve.arm_silhouette import ArmOptions, ArmSilhouetteRefiner
-from tcidm_core.perception.solve.silhouette import SUPERSAMPLE, contour_points
+from tcidm_core.perception.solve.projection import SUPERSAMPLE, contour_points
 from tcidm_core.perception.solve.tool_model import ToolModel, articulated_models
 from tcidm_core.perception.tracking.tracker import ToolTracker
 from tcidm_core.registry import load_registry

@@ -17,13 +17,13 @@ from tcidm_core.camera import PinholeCamera
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.perception.bundle import load_bundle
 from tcidm_core.perception.pipeline import PerceptionSettings, perceive
-from tcidm_core.perception.solve.silhouette import (
+from tcidm_core.perception.solve.projection import (
     SUPERSAMPLE,
     contour_offsets,
     draw_geoms,
-    refine_silhouette,
     silhouette_mask,
 )
+from tcidm_core.perception.solve.silhouette import refine_silhouette
 from tcidm_core.perception.solve.tool_model import ToolModel
 from tcidm_core.registry import load_registry
 from tcidm_core.render import GroundTruth, RenderOptions, render_bundle

@@ -13,7 +13,7 @@ import numpy as np
 
 from tcidm_core.camera import PinholeCamera
 from tcidm_core.embodiment import Embodiment
-from tcidm_core.perception.solve.silhouette import draw_geoms
+from tcidm_core.perception.solve.projection import draw_geoms
 from tcidm_core.perception.solve.tool_model import DRAWN_GROUPS, ToolModel, cast_rays, in_subtree
 
 HIDDEN_GROUP = 5

@@ -34,14 +34,16 @@ from tcidm_core.perception.solve.depth_term import normal_equations as depth_nor
 from tcidm_core.perception.solve.depth_term import sample_pixels as sample_depth_pixels
 from tcidm_core.perception.solve.joint_filter import JointFilter
 from tcidm_core.perception.solve.local_colours import LocalColours
-from tcidm_core.perception.solve.silhouette import (
-    ContourLines,
-    SilhouetteOptions,
-    SilhouetteRefiner,
+from tcidm_core.perception.solve.projection import (
     contour_points,
     line_positions,
     pixel_jacobian,
     sample_offsets,
+)
+from tcidm_core.perception.solve.silhouette import (
+    ContourLines,
+    SilhouetteOptions,
+    SilhouetteRefiner,
 )
 from tcidm_core.perception.solve.tool_model import ToolModel
 from tcidm_core.perception.tracking.tracker import ToolTracker

@@ -12,12 +12,12 @@ from tcidm_core.camera import PinholeCamera
 from tcidm_core.errors import ToolNotVisibleError
 from tcidm_core.perception.depth.imaging import dilate, erode, sample_at
 from tcidm_core.perception.settings import PerceptionSettings
+from tcidm_core.perception.solve.projection import projection_jacobian
 from tcidm_core.perception.solve.rigid import (
     apply,
     ransac_kabsch,
     twist_jacobian,
 )
-from tcidm_core.perception.solve.silhouette import projection_jacobian
 from tcidm_core.perception.solve.tool_model import ToolModel
 
 
