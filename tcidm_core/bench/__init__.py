@@ -58,7 +58,7 @@ def run_bench(what: str, registry: Registry, args: argparse.Namespace) -> str:
         )
         return f"{table}\nplot of one scenario: {plot}"
     if what == "pick-place" and args.suite == "randomized":
-        from tcidm_core.bench.randomized import run_pick_place_suite
+        from tcidm_core.bench.pick_place_randomized import run_pick_place_suite
         from tcidm_core.cli_args import parse_size
 
         width, height = parse_size(args.size)
