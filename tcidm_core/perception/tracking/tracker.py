@@ -295,7 +295,7 @@ class ToolTracker:
         )
         if not ok or inliers is None or len(inliers) < 6:
             return self.T, np.nan, 0 if inliers is None else len(inliers), False
-        idx = inliers.ravel()
+        idx = np.asarray(inliers, dtype=np.intp).ravel()  # typed as float by the cv2 stubs
         rvec, tvec = cv2.solvePnPRefineLM(obj[idx], img[idx], self.camera.K, None, rvec, tvec)
         R, _ = cv2.Rodrigues(rvec)
         T_cam = np.eye(4)
