@@ -14,7 +14,7 @@ import numpy as np
 
 from tcidm_core import __version__
 from tcidm_core.cli_args import parse_size
-from tcidm_core.errors import TcidmError
+from tcidm_core.errors import ConfigError, PluginLoadError, TcidmError
 from tcidm_core.registry import Registry, load_registry
 
 DEFAULT_EMBODIMENT = "franka_2f85"
@@ -258,6 +258,117 @@ def cmd_replay(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_export(args: argparse.Namespace) -> int:
+    from tcidm_core.export import check_format, check_out, export_plan
+    from tcidm_core.ik.stream import check_rate
+    from tcidm_core.joint_plan import JointPlan
+
+    out = check_out(Path(args.out))
+    fmt = check_format(args.format, out)
+    rate = check_rate(args.rate)
+    joint_plan = JointPlan.load(Path(args.input))
+    embodiment = _embodiment(args)
+    joint_plan.require_joints(embodiment.joint_names)
+    result = export_plan(
+        joint_plan,
+        embodiment.limits,
+        fmt,
+        rate,
+        out,
+        allow_unreachable=args.allow_unreachable,
+        source=f"{args.input} ({embodiment.name})",
+    )
+    if result.unreachable:
+        print(
+            f"WARNING: {result.unreachable} unreachable waypoint(s) exported (--allow-unreachable)",
+            file=sys.stderr,
+        )
+    print(f"tcidm export: {args.input} ({embodiment.name}) -> {fmt} at {rate:g} Hz")
+    print(_stream_line(result.stream.summary(), result.ratios))
+    print(f"  written to {result.path}")
+    return 0
+
+
+def _stream_line(s: dict[str, Any], ratios: dict[str, float]) -> str:
+    """Two lines: samples, duration against the plan's, worst rate / limit, the deviation."""
+    worst = ", ".join(f"{k} {v:.3f}" for k, v in ratios.items())
+    return (
+        f"  stream {s['samples']} samples, {s['duration_s']:.3f} s (plan "
+        f"{s['plan_duration_s']:.3f} s, x{s['stretch']:.3f}); worst rate / limit: {worst}; "
+        f"jerk limit {s['jerk']}\n"
+        f"  path   through every waypoint; largest deviation from the piecewise-linear plan "
+        f"{s['deviation_rad'] * 1e3:.2f} mrad ({s['deviation_joint']} at "
+        f"{s['deviation_time_s']:.3f} s); {s['scaled_waypoints']} waypoint(s) slowed, "
+        f"{s['stopped_waypoints']} stopped at; {s['ms']:.0f} ms"
+    )
+
+
+def cmd_dry_run(args: argparse.Namespace) -> int:
+    from tcidm_core.execute.base import Executor, ExecutorOptions
+    from tcidm_core.execute.commands import check_interpolation
+    from tcidm_core.export import unreachable_refusal
+    from tcidm_core.ik.stream import check_rate
+    from tcidm_core.joint_plan import JointPlan
+
+    rate = check_rate(args.rate)
+    check_interpolation(args.interpolation)
+    if not (args.tracking_mm > 0 and np.isfinite(args.tracking_mm)):
+        raise ConfigError(f"--tracking-mm: expected a number > 0 (mm), got {args.tracking_mm:g}")
+    options = ExecutorOptions(
+        rate_hz=rate, interpolation=args.interpolation, tracking_tol_m=args.tracking_mm * 1e-3
+    )
+    joint_plan = JointPlan.load(Path(args.input))
+    registry = _registry(args)
+    entry = registry.executor(args.executor)
+    embodiment = registry.create(
+        args.embodiment, Path(args.config) if args.config else None, list(args.set or [])
+    )
+    joint_plan.require_joints(embodiment.joint_names)
+    executor = entry.factory(embodiment, options)
+    if not isinstance(executor, Executor):
+        raise PluginLoadError(f"executor {args.executor!r}: its factory returned {executor!r}")
+    print(
+        f"tcidm dry-run: {args.input} on {embodiment.name}, executor {executor.name} at "
+        f"{rate:g} Hz ({args.interpolation} commands)"
+    )
+    unreachable = unreachable_refusal(joint_plan)
+    if unreachable:
+        print(f"  WARNING: {unreachable}")
+    if executor.simulated:
+        execution = executor.execute(joint_plan)
+        refusals, metrics = execution.refusals, execution.metrics
+    else:  # a real robot: check only, nothing moves in a dry run
+        refusals, metrics = executor.check(joint_plan), {}
+    if "commands" in metrics and "deviation_rad" in metrics["commands"]:
+        print(_stream_line(metrics["commands"], metrics["limit_ratios"]))
+    elif "limit_ratios" in metrics:
+        worst = ", ".join(f"{k} {v:.3f}" for k, v in metrics["limit_ratios"].items())
+        print(f"  commands {metrics['commands']['samples']} samples; worst rate / limit: {worst}")
+    if "tcp_tracking_mm" in metrics:
+        t = metrics["tcp_tracking_mm"]
+        print(
+            f"  sim    TCP tracking mean {t['mean']:.2f} mm, max {t['max']:.2f} mm (bound "
+            f"{args.tracking_mm:g}); joint tracking max {metrics['joint_tracking_rad_max']:.4f} "
+            f"rad; real-time factor {metrics['realtime_factor']:.1f}"
+        )
+    for refusal in refusals[:20]:
+        print(f"  REFUSED {refusal}")
+    if len(refusals) > 20:
+        print(f"  ... and {len(refusals) - 20} more")
+    if args.json:
+        report = {
+            "executor": executor.name,
+            "accepted": not refusals,
+            "refusals": [r.to_json() for r in refusals],
+            "metrics": metrics,
+        }
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        _write_json(Path(args.json), report)
+    verdict = "accepted" if not refusals else f"{len(refusals)} refusal(s)"
+    print(f"  result {verdict}: {'exit 0' if not refusals else 'exit 1'}")
+    return 0 if not refusals else 1
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     from tcidm_core.collision.check import check_for_report
     from tcidm_core.demos.pick_place import PickPlaceTask, run_pick_place
@@ -452,6 +563,39 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--video", help="write the replay to this MP4")
     p.add_argument("--out", help="write the metrics to this JSON file")
     p.set_defaults(func=cmd_replay)
+
+    p = sub.add_parser(
+        "export", help="stream a JointPlan at a controller's rate within its limits: ROS 2 / CSV"
+    )
+    p.add_argument("input", help="joint_plan.npz, or a folder holding one")
+    _add_embodiment_args(p, default=DEFAULT_EMBODIMENT)
+    p.add_argument(
+        "--format", help="ros2 (trajectory_msgs/JointTrajectory YAML) or csv (default: by suffix)"
+    )
+    p.add_argument("--rate", default="1000", help="samples per second (Hz, default 1000)")
+    p.add_argument("--out", required=True, help="the file to write")
+    p.add_argument(
+        "--allow-unreachable",
+        action="store_true",
+        help="export a plan with unreachable waypoints (refused by default), with a warning",
+    )
+    p.set_defaults(func=cmd_export)
+
+    p = sub.add_parser(
+        "dry-run", help="what a robot's controller would refuse of a JointPlan (exit 1 if any)"
+    )
+    p.add_argument("input", help="joint_plan.npz, or a folder holding one")
+    _add_embodiment_args(p)
+    p.add_argument("--executor", default="mujoco", help="a registered executor (default mujoco)")
+    p.add_argument("--rate", default="1000", help="the controller's rate (Hz, default 1000)")
+    p.add_argument(
+        "--interpolation",
+        default="ruckig",
+        help="ruckig (jerk-limited, within the limits) or linear (straight lines, naive)",
+    )
+    p.add_argument("--tracking-mm", type=float, default=10.0, help="TCP tracking error bound (mm)")
+    p.add_argument("--json", help="also write the refusals and metrics to this JSON file")
+    p.set_defaults(func=cmd_dry_run)
 
     p = sub.add_parser("demo", help="the main job: pick-and-place, IK, MuJoCo replay, check")
     p.add_argument(

@@ -100,3 +100,12 @@ class ClusterError(TcidmError):
 
 class TaskFailedError(TcidmError):
     """The value of a parallel task was asked for, but the task raised."""
+
+
+class StreamError(TcidmError):
+    """A JointPlan cannot be streamed as asked (a bad rate, limits that do not fit the plan)."""
+
+
+class ExportError(TcidmError):
+    """An export or dry run was asked for with a bad option (format, executor, output path), or
+    for a plan it refuses (unreachable waypoints)."""

@@ -35,3 +35,12 @@ def tcidm_register_effector_heads(register: Callable[[ComponentEntry], None]) ->
 @hookspec
 def tcidm_register_perception_backends(register: Callable[[ComponentEntry], None]) -> None:
     """Register perception backends (tool masks, point trackers, depth, features)."""
+
+
+@hookspec
+def tcidm_register_executors(register: Callable[[ComponentEntry], None]) -> None:
+    """Register executors (a controller that runs JointPlans: a real robot, or a simulation),
+    chosen by `tcidm dry-run --executor NAME`: `register(ComponentEntry(name, factory))`, where
+    `factory(embodiment, options)` (`tcidm_core.execute.base.ExecutorOptions`) returns an
+    `Executor` (`check(plan)` -> refusals, `execute(plan)`); it may raise `ConfigError` for an
+    embodiment it cannot drive. The built-in `mujoco` executor is registered the same way."""

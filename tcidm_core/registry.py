@@ -32,6 +32,7 @@ HOOKS = {
     "tcidm_register_embodiments": "embodiment",
     "tcidm_register_effector_heads": "effector_head",
     "tcidm_register_perception_backends": "perception_backend",
+    "tcidm_register_executors": "executor",
 }
 
 
@@ -50,7 +51,8 @@ class EmbodimentEntry:
 
 @dataclass(frozen=True)
 class ComponentEntry:
-    """An effector head or perception backend: `factory(**options)` builds it."""
+    """An effector head, perception backend or executor: `factory(...)` builds it (the hook's
+    docstring, `tcidm_core.hookspecs`, gives its arguments)."""
 
     name: str
     factory: Callable[..., Any]
@@ -85,6 +87,7 @@ class Registry:
     embodiments: dict[str, EmbodimentEntry]
     effector_heads: dict[str, ComponentEntry]
     perception_backends: dict[str, ComponentEntry]
+    executors: dict[str, ComponentEntry] = field(default_factory=dict)
 
     def create(
         self, name: str, config_path: Path | None = None, overrides: list[str] | None = None
@@ -116,6 +119,14 @@ class Registry:
             valid = [*SOURCES, *sorted(self.effector_heads)]
             raise ConfigError(f"[effector].source: {source!r} is not valid; valid: {valid}")
         return dataclasses.replace(config, aperture_source=self.effector_heads[source].factory())
+
+    def executor(self, name: str) -> ComponentEntry:
+        """The executor registered as `name`, else a `ConfigError` listing the valid ones."""
+        try:
+            return self.executors[name]
+        except KeyError:
+            valid = sorted(self.executors) or ["(none loaded)"]
+            raise ConfigError(f"--executor: {name!r} is not an executor; valid: {valid}") from None
 
     def embodiment(self, name: str) -> EmbodimentEntry:
         try:
@@ -170,6 +181,7 @@ def load_registry(
         "embodiment": registry.embodiments,
         "effector_head": registry.effector_heads,
         "perception_backend": registry.perception_backends,
+        "executor": registry.executors,
     }
     owners: dict[tuple[str, str], str] = {}
     seen: set[str] = set()
