@@ -9,11 +9,13 @@ embodiment's published limits: joint ranges and velocities (URDF), accelerations
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
 from demo_plans import DEMOS, DemoPlan
 
+from tcidm_core.cli import main
 from tcidm_core.errors import StreamError
 from tcidm_core.execute.limits import limit_refusals
 from tcidm_core.ik.base import ArmLimits
@@ -175,3 +177,32 @@ def test_the_controller_check_catches_a_seeded_jerk_spike(
     assert refusals[0].value == pytest.approx(15000.0, rel=0.05)
     assert abs(refusals[0].time_s - i / RATE_HZ) <= 0.003 and refusals[0].count == 2
     assert controller_ratios(q, RATE_HZ, robot.limits)["jerk"] > 1.9  # the same, independently
+
+
+TWINKLE = str(Path(__file__).parent.parent / "examples" / "melodies" / "twinkle.txt")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("args", "embodiment"),
+    [
+        (["demo", "--scripted"], "franka_2f85"),
+        (["demo", "--size", "320x240"], "franka_2f85"),
+        (["demo", "xylophone", "--size", "480x360"], "ur5_dual_mallets"),
+        (["demo", "xylophone", "--size", "480x360", "--melody", TWINKLE], "ur5_dual_mallets"),
+        (
+            ["demo", "xylophone", "--size", "480x360", "--plan-embodiment", "franka_mallet"],
+            "ur5_dual_mallets",
+        ),
+    ],
+)
+def test_the_plans_the_demo_commands_write_stream_within_every_limit(
+    args: list[str], embodiment: str, tmp_path: Path
+) -> None:
+    out = tmp_path / "demo"
+    assert main([*args, "--no-video", "--out", str(out)]) in (0, 1)  # 1: the task failed in sim
+    plan = JointPlan.load(out / "joint_plan.npz")
+    robot = load_registry().create(embodiment)
+    stream = stream_plan(plan, robot.limits, RATE_HZ)
+    assert_within_limits(stream.q, RATE_HZ, robot.limits)
+    assert_through_waypoints(plan, stream.q, RATE_HZ, robot.limits)
