@@ -54,14 +54,14 @@ class MujocoExecutor:
     def __init__(self, embodiment: Embodiment, options: ExecutorOptions | None = None) -> None:
         self.embodiment = embodiment
         self.options = options or ExecutorOptions()
-        self._commands: tuple[int, Commands] | None = None
+        self._commands: tuple[JointPlan, Commands] | None = None
 
     def commands(self, plan: JointPlan) -> Commands:
         """The commands this controller would receive for `plan` (cached for the same plan)."""
-        if self._commands is None or self._commands[0] != id(plan):
+        if self._commands is None or self._commands[0] is not plan:
             limits, _ = stream_limits(self.embodiment.limits)
             cmds = plan_commands(plan, limits, self.options.rate_hz, self.options.interpolation)
-            self._commands = (id(plan), cmds)
+            self._commands = (plan, cmds)
         return self._commands[1]
 
     def check(self, plan: JointPlan) -> list[Refusal]:
