@@ -3,8 +3,9 @@
 `[mount].base` picks where the hand sits: `franka` (on the Panda flange, the arm loaded exactly as
 in the `franka_2f85` plugin; IK as usual) or `float` (the wrist held by a mocap body at
 `[mount].float_pos_m` / `float_quat_wxyz`; no arm joints; for hand-only tests, the TCP trajectory
-is not followed). `[effector]` must be `head = "hand"` with `retargeter = "learned" |
-"optimisation"`: the hand keypoints of the tool's `HandState` become the 6 actuator commands.
+is not followed). `[effector]` must be `head = "hand"` with `retargeter = NAME`, a registered
+retargeter (`learned` or `optimisation` built in): the hand keypoints of the tool's `HandState`
+become the 6 actuator commands.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from tcidm_core.config import EmbodimentConfig
 from tcidm_core.embodiment import Arm, Embodiment
 from tcidm_core.errors import ConfigError
 from tcidm_core.hands import human
-from tcidm_core.hands.retarget import RETARGETERS, Retargeter, make_retargeter
+from tcidm_core.hands.retarget import Retargeter
 from tcidm_core.hands.robot_hand import RobotHand, RobotHandSpec
 from tcidm_core.joint_plan import JointPlan
 from tcidm_core.registry import EmbodimentEntry
@@ -47,9 +48,10 @@ class HandMount:
 
 @dataclass(frozen=True)
 class HandEffector:
-    """A hand plugin's own `[effector]` key: which retargeter turns keypoints into commands."""
+    """A hand plugin's own `[effector]` key: which registered retargeter turns keypoints into
+    commands (`tcidm_register_retargeters`; built in: `learned`, `optimisation`)."""
 
-    retargeter: Literal["learned", "optimisation"] = "learned"
+    retargeter: str = "learned"
 
 
 class DexHandEmbodiment(Embodiment):
@@ -76,15 +78,11 @@ class DexHandEmbodiment(Embodiment):
                 f"[effector].head: {config.effector_head!r}; {config.name} carries a hand, "
                 "valid: ['hand']"
             )
-        kind = eff.get("retargeter", "learned")
-        if kind not in RETARGETERS:
-            raise ConfigError(
-                f"[effector].retargeter: {kind!r} is not a retargeter; valid: {list(RETARGETERS)}"
-            )
-        self.retargeter_kind = str(kind)
+        self.retargeter_kind = str(eff.get("retargeter", "learned"))
         if self.mount == "float" and config.ik.backend != "mink":
             raise ConfigError("[ik].backend: a floating hand has no arm; valid: ['mink']")
         super().__init__(config)
+        self.retargeter_entry = self.registry.retargeter(self.retargeter_kind)
 
     # ---------------------------------------------------------------- hand
     @cached_property
@@ -93,7 +91,8 @@ class DexHandEmbodiment(Embodiment):
 
     @cached_property
     def retargeter(self) -> Retargeter:
-        return make_retargeter(self.hand, self.retargeter_kind, self.weights)
+        retargeter: Retargeter = self.retargeter_entry.factory(self.hand, self.weights)
+        return retargeter
 
     @property
     def hand_actuators(self) -> tuple[str, ...]:

@@ -22,6 +22,7 @@ from tcidm_core.ik.base import IKSettings
 if TYPE_CHECKING:
     from tcidm_core.collision.settings import CollisionSettings
     from tcidm_core.heads.config import GripperHeadConfig
+    from tcidm_core.registry import Registry
 
 TABLES = (
     "embodiment",
@@ -88,6 +89,9 @@ class EmbodimentConfig:
     aperture_source: Callable[..., Any] | None = field(default=None, repr=False, compare=False)
     """A plugin's aperture source (`tcidm_register_effector_heads`) when `[effector].source`
     names one; resolved by `Registry.create`. None: a built-in source."""
+    registry: Registry | None = field(default=None, repr=False, compare=False)
+    """The registry that created the embodiment (`Registry.create`), where it looks up its IK
+    backend and other components by name; None: the installed plugins'."""
 
     @property
     def effector_head(self) -> str:

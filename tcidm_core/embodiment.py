@@ -12,6 +12,7 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass, replace
 from functools import cached_property
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -24,6 +25,9 @@ from tcidm_core.ik.retime import retime as retime_waypoints
 from tcidm_core.joint_plan import JointPlan
 from tcidm_core.tool_plan import ToolPlan
 from tcidm_core.urdf import load_urdf
+
+if TYPE_CHECKING:
+    from tcidm_core.registry import IKBackendEntry, Registry
 
 
 @dataclass(frozen=True)
@@ -147,30 +151,22 @@ class Embodiment(ABC):
             raise JointMismatchError(f"{self.name}: the IK model has no keyframe named 'home'")
         return np.array([model.key_qpos[key, model.joint(j).qposadr[0]] for j in self.joint_names])
 
+    @property
+    def registry(self) -> Registry:
+        """Where this robot looks up its components by name: the registry that created it, else
+        the installed plugins'."""
+        from tcidm_core.registry import installed_registry
+
+        return self.config.registry or installed_registry()
+
+    @cached_property
+    def ik_backend_entry(self) -> IKBackendEntry:
+        """The registered IK backend `[ik] backend` names (`tcidm_register_ik_backends`)."""
+        return self.registry.ik_backend(self.config.ik.backend)
+
     @cached_property
     def ik_backend(self) -> IKBackend:
-        settings = self.config.ik
-        if settings.backend == "placo":
-            from tcidm_core.ik.placo_backend import PlacoIK
-
-            return PlacoIK(
-                self.urdf_path(),
-                self.joint_names,
-                [a.tcp_link for a in self.arms],
-                settings,
-                self.limits,
-                self.home_q,
-            )
-        from tcidm_core.ik.mink_backend import MinkIK
-
-        return MinkIK(
-            self.ik_model,
-            self.joint_names,
-            [a.tcp_site for a in self.arms],
-            settings,
-            self.limits,
-            self.home_q,
-        )
+        return self.ik_backend_entry.factory(self)
 
     def arm_for(self, tool: str) -> Arm:
         """The arm that carries `tool` (config `[tools]`)."""
@@ -183,9 +179,10 @@ class Embodiment(ABC):
         return next(a for a in self.arms if a.name == arm_name)
 
     def tcp_frame(self, tool: str) -> str:
-        """The IK backend's frame name for `tool`: a URDF link (placo) or an MJCF site (mink)."""
+        """The IK backend's frame name for `tool`: the arm's URDF link (a backend on the URDF,
+        such as placo) or its MJCF site (mink)."""
         arm = self.arm_for(tool)
-        return arm.tcp_link if self.config.ik.backend == "placo" else arm.tcp_site
+        return arm.tcp_link if self.ik_backend_entry.frames == "link" else arm.tcp_site
 
     def fk(self, q: np.ndarray) -> dict[str, np.ndarray]:
         """TCP poses (4x4, base frame) by tool name at arm joint positions `q`."""

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 import pluggy
 
 if TYPE_CHECKING:
-    from tcidm_core.registry import ComponentEntry, EmbodimentEntry
+    from tcidm_core.registry import ComponentEntry, EmbodimentEntry, IKBackendEntry
 
 PROJECT = "tcidm"
 hookspec = pluggy.HookspecMarker(PROJECT)
@@ -44,3 +44,23 @@ def tcidm_register_executors(register: Callable[[ComponentEntry], None]) -> None
     `factory(embodiment, options)` (`tcidm_core.execute.base.ExecutorOptions`) returns an
     `Executor` (`check(plan)` -> refusals, `execute(plan)`); it may raise `ConfigError` for an
     embodiment it cannot drive. The built-in `mujoco` executor is registered the same way."""
+
+
+@hookspec
+def tcidm_register_ik_backends(register: Callable[[IKBackendEntry], None]) -> None:
+    """Register IK backends, chosen by `[ik] backend = NAME`: `register(IKBackendEntry(name,
+    factory, frames))`, where `factory(embodiment)` returns an `IKBackend`
+    (`tcidm_core.ik.base`: `joint_names`, `fk(q)`, `solve_raw(targets, dt_s, q_start)`) for the
+    embodiment's `joint_names` and one TCP frame per arm: its MJCF site (`frames="site"`,
+    `embodiment.ik_model`) or its URDF link (`frames="link"`, `embodiment.urdf_path()`). The
+    built-in `mink` and `placo` are registered the same way (`tcidm_core.ik.plugin`)."""
+
+
+@hookspec
+def tcidm_register_retargeters(register: Callable[[ComponentEntry], None]) -> None:
+    """Register hand retargeters (21 hand keypoints in the wrist frame -> a hand's actuator
+    commands), chosen by a hand plugin's `[effector] retargeter = NAME`:
+    `register(ComponentEntry(name, factory))`, where `factory(hand, weights)` (a
+    `tcidm_core.hands.robot_hand.RobotHand`, the plugin's weights file or None) returns a
+    `tcidm_core.hands.retarget.Retargeter`. The built-in `learned` and `optimisation` are
+    registered the same way (`tcidm_core.hands.plugin`)."""

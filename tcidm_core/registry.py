@@ -7,6 +7,8 @@ plugin failure fatal (as does `strict=True` / `tcidm --strict`).
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import os
 import traceback
 from collections.abc import Callable, Iterable, Mapping
@@ -14,7 +16,7 @@ from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
 from types import ModuleType
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import pluggy
 
@@ -33,6 +35,8 @@ HOOKS = {
     "tcidm_register_effector_heads": "effector_head",
     "tcidm_register_perception_backends": "perception_backend",
     "tcidm_register_executors": "executor",
+    "tcidm_register_ik_backends": "ik_backend",
+    "tcidm_register_retargeters": "retargeter",
 }
 
 
@@ -57,6 +61,14 @@ class ComponentEntry:
     name: str
     factory: Callable[..., Any]
     description: str = ""
+
+
+@dataclass(frozen=True)
+class IKBackendEntry(ComponentEntry):
+    """An IK backend: `factory(embodiment)` returns an `IKBackend` solving for one TCP frame per
+    arm, named by the arm's MJCF site (`frames="site"`) or its URDF link (`frames="link"`)."""
+
+    frames: Literal["site", "link"] = "site"
 
 
 @dataclass
@@ -88,6 +100,8 @@ class Registry:
     effector_heads: dict[str, ComponentEntry]
     perception_backends: dict[str, ComponentEntry]
     executors: dict[str, ComponentEntry] = field(default_factory=dict)
+    ik_backends: dict[str, IKBackendEntry] = field(default_factory=dict)
+    retargeters: dict[str, ComponentEntry] = field(default_factory=dict)
 
     def create(
         self, name: str, config_path: Path | None = None, overrides: list[str] | None = None
@@ -102,12 +116,12 @@ class Registry:
                 f"config {config.path} is for embodiment {config.name!r}, not {name!r}"
             )
         check_plugin_tables(config, entry.tables)
-        return entry.factory(self._with_aperture_source(config))
+        self.ik_backend(config.ik.backend)
+        config = dataclasses.replace(self._with_aperture_source(config), registry=self)
+        return entry.factory(config)
 
     def _with_aperture_source(self, config: EmbodimentConfig) -> EmbodimentConfig:
         """`config` with the registered aperture source its `[effector].source` names, if any."""
-        import dataclasses
-
         from tcidm_core.heads.config import SOURCES
 
         if config.effector_head != "gripper":
@@ -128,6 +142,16 @@ class Registry:
             valid = sorted(self.executors) or ["(none loaded)"]
             raise ConfigError(f"--executor: {name!r} is not an executor; valid: {valid}") from None
 
+    def ik_backend(self, name: str) -> IKBackendEntry:
+        """The IK backend registered as `name` (`[ik] backend`), else a `ConfigError` listing
+        the registered ones."""
+        return _lookup(self.ik_backends, name, "[ik].backend", "an IK backend")
+
+    def retargeter(self, name: str) -> ComponentEntry:
+        """The hand retargeter registered as `name` (`[effector] retargeter`), else a
+        `ConfigError` listing the registered ones."""
+        return _lookup(self.retargeters, name, "[effector].retargeter", "a retargeter")
+
     def embodiment(self, name: str) -> EmbodimentEntry:
         try:
             return self.embodiments[name]
@@ -138,6 +162,21 @@ class Registry:
             raise UnknownEmbodimentError(
                 f"unknown embodiment {name!r}; available: {', '.join(available)}{hint}"
             ) from None
+
+
+def _lookup(table: Mapping[str, Any], name: str, key: str, what: str) -> Any:
+    try:
+        return table[name]
+    except KeyError:
+        valid = sorted(table) or [f"(none loaded; is {ENV_ONLY} leaving out the plugin?)"]
+        raise ConfigError(f"{key}: {name!r} is not {what}; valid: {valid}") from None
+
+
+@functools.cache
+def installed_registry() -> Registry:
+    """The registry of the installed plugins, loaded once: what an embodiment built without
+    `Registry.create` (directly from its config) looks its components up in."""
+    return load_registry()
 
 
 def _strict_from_env() -> bool:
@@ -182,6 +221,8 @@ def load_registry(
         "effector_head": registry.effector_heads,
         "perception_backend": registry.perception_backends,
         "executor": registry.executors,
+        "ik_backend": registry.ik_backends,
+        "retargeter": registry.retargeters,
     }
     owners: dict[tuple[str, str], str] = {}
     seen: set[str] = set()
@@ -234,9 +275,15 @@ def load_registry(
 
 
 def _check_entry(kind: str, entry: Any, owners: dict[tuple[str, str], str]) -> None:
-    expected = EmbodimentEntry if kind == "embodiment" else ComponentEntry
-    if not isinstance(entry, expected):
+    expected: type = {"embodiment": EmbodimentEntry, "ik_backend": IKBackendEntry}.get(
+        kind, ComponentEntry
+    )
+    if not issubclass(type(entry), expected):
         raise PluginLoadError(f"a registered {kind} must be a {expected.__name__}, got {entry!r}")
+    if isinstance(entry, IKBackendEntry) and entry.frames not in ("site", "link"):
+        raise PluginLoadError(
+            f"ik_backend {entry.name!r}: frames must be 'site' or 'link', got {entry.frames!r}"
+        )
     if (kind, entry.name) in owners:
         raise PluginLoadError(
             f"{kind} {entry.name!r} is already registered by plugin {owners[(kind, entry.name)]!r}"

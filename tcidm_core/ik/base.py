@@ -16,14 +16,13 @@ import numpy as np
 from tcidm_core import geometry
 from tcidm_core.errors import ConfigError, IKError
 
-BACKENDS = ("mink", "placo")
-
 
 @dataclass(frozen=True)
 class IKSettings:
     """IK options (the `[ik]` table of an embodiment TOML). Costs are mink-scale."""
 
     backend: str = "mink"
+    """A registered IK backend (`tcidm_register_ik_backends`), checked at `Registry.create`."""
     iterations: int = 3
     """QP iterations per waypoint."""
     start_iterations: int = 300
@@ -55,12 +54,7 @@ class IKSettings:
             elif not isinstance(value, (int, float)) or value < 0:
                 raise ConfigError(f"{where}.{key}: expected a number >= 0, got {value!r}")
             values[key] = value
-        settings = cls(**values)
-        if settings.backend not in BACKENDS:
-            raise ConfigError(
-                f"{where}.backend: {settings.backend!r} is not an IK backend; valid: {list(BACKENDS)}"
-            )
-        return settings
+        return cls(**values)
 
 
 @dataclass(frozen=True)
