@@ -803,6 +803,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("tcidm: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:  # MuJoCo's engine errors anywhere (compiles map to ModelError)
+        mujoco = sys.modules.get("mujoco")
+        if mujoco is None or not isinstance(exc, mujoco.FatalError):
+            raise
+        from tcidm_core.mujoco_errors import one_line
+
+        print(f"tcidm: error: MuJoCo: {one_line(exc)}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

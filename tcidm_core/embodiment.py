@@ -23,6 +23,7 @@ from tcidm_core.ik.base import ArmLimits, IKBackend, solve_trajectory
 from tcidm_core.ik.rate_limits import RateLimits, rate_limits
 from tcidm_core.ik.retime import retime as retime_waypoints
 from tcidm_core.joint_plan import JointPlan
+from tcidm_core.mujoco_errors import compile_spec, model_builder
 from tcidm_core.tool_plan import ToolPlan
 from tcidm_core.urdf import load_urdf
 
@@ -42,6 +43,14 @@ class Arm:
 
 class Embodiment(ABC):
     """A robot that executes `ToolPlan`s. Subclasses build the models; `solve` is generic."""
+
+    def __init_subclass__(cls, **kwargs: object) -> None:
+        """A plugin's model builders report MuJoCo's errors (a bad MJCF, a spec that does not
+        compile) as one-line `ModelError`s naming the embodiment (`tcidm_core.mujoco_errors`)."""
+        super().__init_subclass__(**kwargs)
+        for name in ("robot_spec", "ik_spec"):
+            if name in cls.__dict__:
+                setattr(cls, name, model_builder(cls.__dict__[name], f"{name}()"))
 
     def __init__(self, config: EmbodimentConfig) -> None:
         self.config = config
@@ -115,7 +124,7 @@ class Embodiment(ABC):
 
     @cached_property
     def ik_model(self) -> mujoco.MjModel:
-        return self.ik_spec().compile()
+        return compile_spec(self.ik_spec(), f"{self.name}: the IK model (ik_spec)")
 
     @cached_property
     def limits(self) -> ArmLimits:

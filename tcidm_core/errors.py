@@ -109,3 +109,8 @@ class StreamError(TcidmError):
 class ExportError(TcidmError):
     """An export or dry run was asked for with a bad option (format, executor, output path), or
     for a plan it refuses (unreachable waypoints)."""
+
+
+class ModelError(TcidmError):
+    """A MuJoCo model (a plugin's MJCF, a composed scene) fails to load or compile, or MuJoCo
+    stops with a fatal error (`tcidm_core.mujoco_errors`)."""

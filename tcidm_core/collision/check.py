@@ -30,6 +30,7 @@ from tcidm_core.collision.world import (
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.errors import CollisionError, TcidmError
 from tcidm_core.joint_plan import JointPlan
+from tcidm_core.mujoco_errors import compile_spec
 
 
 @dataclass(frozen=True)
@@ -128,7 +129,7 @@ def check_joint_plan(
             add_boxes(spec, SCENE_BODY, scene.obstacles)
         if len(scene.grasped):
             add_boxes(spec, GRASPED_BODY, scene.grasped)
-    model = spec.compile()
+    model = compile_spec(spec, f"{embodiment.name}: the collision-check scene")
     data, qadr = robot_data_at(model, plan.joint_names)
     owner = effector_bodies(embodiment, model)
     grasped = model.body(GRASPED_BODY).id if scene is not None and len(scene.grasped) else -1

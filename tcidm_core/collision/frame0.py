@@ -22,6 +22,7 @@ from tcidm_core.collision.world import add_boxes, robot_data_at
 from tcidm_core.effector import GripperState
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.errors import DepthError
+from tcidm_core.mujoco_errors import compile_spec
 from tcidm_core.tool_plan import ToolPlan
 
 CANDIDATES_BODY = "frame0_candidates"
@@ -93,7 +94,7 @@ def robot_cells(
         return np.zeros(0, dtype=bool)
     spec = embodiment.robot_spec()
     add_boxes(spec, CANDIDATES_BODY, cell_boxes(cells, settings.voxel_m))
-    model = spec.compile()
+    model = compile_spec(spec, f"{embodiment.name}: the frame-0 collision scene")
     data, qadr = robot_data_at(model, embodiment.joint_names)
     data.qpos[qadr] = q0
     mujoco.mj_forward(model, data)

@@ -28,6 +28,7 @@ from tcidm_core.errors import ConfigError
 from tcidm_core.hands import human
 from tcidm_core.hands.human_mjcf import human_hand_spec, keypoint_sites, set_pose
 from tcidm_core.motion import Keyframe, sample_keyframes
+from tcidm_core.mujoco_errors import compile_spec
 from tcidm_core.perception.hands.pipeline import perceive_hand
 from tcidm_core.sim.replay import replay
 from tcidm_core.sim.scene import FRONT_CAMERA, compose_scene
@@ -174,7 +175,7 @@ def render_hand_bundle(task_name: str, out: Path, width: int = 320, height: int 
     spec.visual.global_.offheight = max(height, 480)
     spec.visual.quality.shadowsize = 2048  # software GL: smaller shadow maps, no multisampling
     spec.visual.quality.offsamples = 0
-    model = spec.compile()
+    model = compile_spec(spec, f"hand task {task_name!r}: the scene")
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     renderer = mujoco.Renderer(model, height, width)

@@ -34,6 +34,7 @@ from tcidm_core.execute.commands import Commands, plan_commands
 from tcidm_core.execute.limits import command_ratios, limit_refusals, waypoint_refusals
 from tcidm_core.ik.stream import stream_limits
 from tcidm_core.joint_plan import JointPlan
+from tcidm_core.mujoco_errors import compile_spec
 
 
 @dataclass
@@ -145,7 +146,7 @@ def _simulate(embodiment: Embodiment, cmds: Commands) -> dict[str, Any]:
     spec = embodiment.robot_spec()
     add_boxes(spec, TABLE_BODY, table_box())
     spec.option.timestep = period / substeps
-    model = spec.compile()
+    model = compile_spec(spec, f"{embodiment.name}: the executor's scene")
     data = mujoco.MjData(model)
     ref = mujoco.MjData(model)
     joints = embodiment.joint_names

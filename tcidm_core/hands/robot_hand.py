@@ -20,6 +20,7 @@ import mujoco
 import numpy as np
 
 from tcidm_core.errors import ConfigError, JointMismatchError
+from tcidm_core.mujoco_errors import mujoco_errors
 
 FINGERS = ("thumb", "index", "middle", "ring", "pinky")
 """Finger order used by every hand array here (as in the MediaPipe keypoints)."""
@@ -61,7 +62,8 @@ class RobotHand:
         self.spec = spec
         if not spec.mjcf_path.is_file():
             raise ConfigError(f"{spec.name}: hand model not found: {spec.mjcf_path}")
-        self.model = mujoco.MjModel.from_xml_path(str(spec.mjcf_path))
+        with mujoco_errors(f"hand {spec.name!r}: {spec.mjcf_path}"):
+            self.model = mujoco.MjModel.from_xml_path(str(spec.mjcf_path))
         m = self.model
         try:
             self.actuator_ids = np.array([m.actuator(a).id for a in spec.actuators])

@@ -25,6 +25,7 @@ import numpy as np
 from tcidm_core.camera import PinholeCamera
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.errors import TcidmError
+from tcidm_core.mujoco_errors import compile_spec
 from tcidm_core.render.expert import ExpertMotion, expert_motion
 from tcidm_core.render.options import RenderOptions
 from tcidm_core.render.scene import (
@@ -106,7 +107,7 @@ def plan_demo_scene(
         replace(variation, gripper_texture="dark", table_texture="plain"),
         occluders=[PARKED] if options.occluder else [],
     )
-    model = check_spec.compile()
+    model = compile_spec(check_spec, f"{embodiment.name}: the demo scene")
     geoms = tool_geom_ids(model, embodiment, motion.tool)
     width = max(160, options.width // 2)
     height = int(round(width * options.height / options.width))

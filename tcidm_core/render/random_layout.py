@@ -34,6 +34,7 @@ from tcidm_core.demos.pick_place import (
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.errors import TcidmError
 from tcidm_core.joint_plan import JointPlan
+from tcidm_core.mujoco_errors import compile_spec
 from tcidm_core.render import randomized as rnd
 from tcidm_core.render.expert import ExpertMotion, clip_frames, gripper_tool, solve_task
 from tcidm_core.render.layout import (
@@ -257,7 +258,7 @@ def _check_view(
     """The kinematic check model (plain looks, parked occluders) and the arm's qpos addresses."""
     n_parked = 0 if options.occluder is False else rnd.OCCLUDERS[1]
     spec = build_spec(embodiment, tool, variation, occluders=[PARKED] * n_parked)
-    model = spec.compile()
+    model = compile_spec(spec, f"{embodiment.name}: the randomized scene")
     width = max(160, options.width // 2)
     height = int(round(width * options.height / options.width))
     view = ToolView(model, tool_geom_ids(model, embodiment, tool), width, height)

@@ -18,6 +18,7 @@ from tcidm_core.camera import PinholeCamera
 from tcidm_core.demos.pick_place import CUBE_HALF_M, PickPlaceTask
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.errors import TcidmError
+from tcidm_core.mujoco_errors import compile_spec
 from tcidm_core.render.textures import (
     add_texture_material,
     blob_texture,
@@ -418,7 +419,7 @@ def _sky(spec: mujoco.MjSpec, lighting: Lighting) -> None:
 
 def _tool_geoms(spec: mujoco.MjSpec, embodiment: Embodiment, tool: str) -> list[Any]:
     """The visible geoms (groups 0-2) of the tool's subtree in `spec`."""
-    model = spec.compile()
+    model = compile_spec(spec, f"{embodiment.name}: the rendered scene")
     root = model.body(tool_root_body(model, embodiment, tool)).name
     geoms = spec.body(root).find_all(mujoco.mjtObj.mjOBJ_GEOM)
     return [g for g in geoms if g.group < VISIBLE_GROUPS]

@@ -22,6 +22,7 @@ from tcidm_core.embodiment import Embodiment
 from tcidm_core.errors import JointMismatchError
 from tcidm_core.ik.base import pose_errors
 from tcidm_core.joint_plan import JointPlan
+from tcidm_core.mujoco_errors import mujoco_errors
 from tcidm_core.sim.video import VideoWriter
 from tcidm_core.sim.view import VIEW_CAMERA, add_view_camera, check_reserved_cameras, frame_view
 
@@ -95,14 +96,15 @@ def replay(
     """
     plan.require_joints(embodiment.joint_names)
     sim = embodiment.config.sim
-    if spec is None:
-        spec = embodiment.robot_spec()
-        check_reserved_cameras(spec, f"embodiment {embodiment.name!r}")
-    spec.option.timestep = sim.timestep_s
     view = camera if camera is not None else VIEW_CAMERA
-    if video_path is not None and camera is None:
-        add_view_camera(spec)
-    model = spec.compile()
+    with mujoco_errors(f"replay on {embodiment.name}: the simulated scene"):
+        if spec is None:
+            spec = embodiment.robot_spec()
+            check_reserved_cameras(spec, f"embodiment {embodiment.name!r}")
+        spec.option.timestep = sim.timestep_s
+        if video_path is not None and camera is None:
+            add_view_camera(spec)
+        model = spec.compile()
     data = mujoco.MjData(model)
     try:
         act_ids = np.array([model.actuator(name).id for name in plan.actuator_names])
