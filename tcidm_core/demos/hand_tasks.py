@@ -246,6 +246,13 @@ def render_hand_bundle(task_name: str, out: Path, width: int = 320, height: int 
 
 
 # ---------------------------------------------------------------------------- execution
+def hand_task_scene(embodiment: Embodiment, task_name: str) -> mujoco.MjSpec:
+    """The scene a hand task executes in: the robot at the table with the task's objects."""
+    spec = compose_scene(embodiment.robot_spec(), timestep_s=embodiment.config.sim.timestep_s)
+    add_task_objects(spec, task_name)
+    return spec
+
+
 def start_configuration(embodiment: Embodiment, plan: ToolPlan) -> np.ndarray | None:
     """Arm joints at the plan's first TCP pose: IK on a 3 s hold of that pose from `home` (the
     robot is placed there before the plan starts; reaching it is not part of the plan)."""
@@ -274,8 +281,7 @@ def run_hand_task(
         T_gt = gt["T_base_tcp"]
     wrist_err = np.linalg.norm(plan.tools[0].T_base_tcp[:, :3, 3] - T_gt[:, :3, 3], axis=1)
     joint_plan = embodiment.solve(plan, q0=start_configuration(embodiment, plan))
-    spec = compose_scene(embodiment.robot_spec(), timestep_s=embodiment.config.sim.timestep_s)
-    add_task_objects(spec, task_name)
+    spec = hand_task_scene(embodiment, task_name)
     positions: list[np.ndarray] = []
 
     def observe(model: mujoco.MjModel, data: mujoco.MjData, k: int) -> None:

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import mujoco
 import numpy as np
 from mink.lie import SO3
 
@@ -184,6 +185,30 @@ class PickPlaceOutcome:
         }
 
 
+def pick_place_scene(
+    embodiment: Embodiment, task: PickPlaceTask, obstacles: Sequence[Box] = ()
+) -> mujoco.MjSpec:
+    """The scene the demo executes in: the robot at the table, the cube at its start, the
+    target marker, `obstacles` (other boxes on the table) and the core's cameras."""
+    cube_start = (task.cube_xy[0], task.cube_xy[1], CUBE_HALF_M)
+    return compose_scene(
+        embodiment.robot_spec(),
+        objects=[
+            *obstacles,
+            Box(
+                "cube",
+                (CUBE_HALF_M,) * 3,
+                cube_start,
+                mass_kg=0.1,
+                friction=1.2,
+                yaw_rad=task.cube_yaw_rad,
+            ),
+        ],
+        markers=[Marker("target", (task.target_xy[0], task.target_xy[1], 0.0005))],
+        timestep_s=embodiment.config.sim.timestep_s,
+    )
+
+
 def run_pick_place(
     embodiment: Embodiment,
     task: PickPlaceTask | None = None,
@@ -202,23 +227,7 @@ def run_pick_place(
     task = task or PickPlaceTask()
     plan = plan or pick_place_plan(embodiment, task)
     joint_plan = embodiment.solve(plan, q0=q0)
-    cube_start = (task.cube_xy[0], task.cube_xy[1], CUBE_HALF_M)
-    scene = compose_scene(
-        embodiment.robot_spec(),
-        objects=[
-            *obstacles,
-            Box(
-                "cube",
-                (CUBE_HALF_M,) * 3,
-                cube_start,
-                mass_kg=0.1,
-                friction=1.2,
-                yaw_rad=task.cube_yaw_rad,
-            ),
-        ],
-        markers=[Marker("target", (task.target_xy[0], task.target_xy[1], 0.0005))],
-        timestep_s=embodiment.config.sim.timestep_s,
-    )
+    scene = pick_place_scene(embodiment, task, obstacles)
     view = FRONT_CAMERA
     if camera is not None:
         view = PREFIX + "plan"
