@@ -9,6 +9,8 @@ Scenes drop keyframes (free-jointed objects change the state size): they start f
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import mujoco
 import numpy as np
 import pytest
@@ -180,7 +182,10 @@ def test_the_human_hand_plan_scenes_compile(task: str) -> None:
     assert _warnings(data) == {}
 
 
-def test_the_checks_catch_a_home_out_of_range_and_an_unstable_model() -> None:
+def test_the_checks_catch_a_home_out_of_range_and_an_unstable_model(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)  # MuJoCo logs its warning to MUJOCO_LOG.TXT in the working dir
     spec = mujoco.MjSpec()
     spec.compiler.degree = False
     body = spec.worldbody.add_body(name="link")
