@@ -377,7 +377,10 @@ def test_a_plugin_registers_an_aperture_source_chosen_by_config_and_timed_by_the
     with pytest.raises(ConfigError, match=r"\[effector\]\.source: 'half' is not valid; valid: "):
         registry.create("franka_2f85", overrides=["effector.source=half"])
     registry.effector_heads["half"] = ComponentEntry("half", lambda: half_open)
-    franka = registry.create("franka_2f85", overrides=["effector.source=half"])
+    # held_check (on for the Franka since issue 18) needs the video; this bundle has none.
+    franka = registry.create(
+        "franka_2f85", overrides=["effector.source=half", "effector.held_check=false"]
+    )
     bundle = SimpleNamespace(n_frames=40, fps=30.0)
     T = np.repeat(np.eye(4)[None], 40, axis=0)
     state, info, warnings = estimate_aperture(bundle, franka, "gripper", T, np.zeros(40), True)  # type: ignore[arg-type]
