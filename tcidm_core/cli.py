@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from tcidm_core import __version__
-from tcidm_core.cli_args import parse_size
+from tcidm_core.cli_args import parse_q0, parse_size
 from tcidm_core.errors import ConfigError, PluginLoadError, TcidmError
 from tcidm_core.registry import Registry, load_registry
 
@@ -82,7 +82,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     embodiment = registry.create(
         args.embodiment, Path(args.config) if args.config else None, list(args.set or [])
     )
-    q0 = embodiment.check_q(json.loads(args.q0), "--q0") if args.q0 else None
+    q0 = embodiment.check_q(parse_q0(args.q0), "--q0") if args.q0 is not None else None
     out = Path(args.out)
     with staged_output(out) as stage:
         from tcidm_core.perception.hands.pipeline import is_hand_bundle, run_hand_bundle
@@ -248,6 +248,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
     joint_plan = JointPlan.load(Path(args.input))
     embodiment = _embodiment(args)
+    embodiment.check_joint_plan(joint_plan)
     video = Path(args.video) if args.video else None
     result = replay(embodiment, joint_plan, video_path=video)
     summary = result.summary()

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 from tcidm_core.errors import ConfigError, MissingFileError
 from tcidm_core.ik.base import IKSettings
+from tcidm_core.validate import finite_number
 
 if TYPE_CHECKING:
     from tcidm_core.collision.settings import CollisionSettings
@@ -66,8 +67,14 @@ class SimSettings:
         if unknown:
             raise ConfigError(f"[sim]: unknown key(s) {unknown}; valid keys are {sorted(known)}")
         for key, value in table.items():
-            if not isinstance(value, (int, float)) or value <= 0:
+            if not finite_number(value) or value <= 0:
                 raise ConfigError(f"[sim].{key}: expected a positive number, got {value!r}")
+        for key in ("video_width", "video_height"):
+            size = table.get(key, 1)
+            if not isinstance(size, int) or size > 16384:
+                raise ConfigError(
+                    f"[sim].{key}: expected pixels, an integer in [1, 16384], got {size!r}"
+                )
         settings = cls(**table)
         if settings.timestep_s > 0.002:
             raise ConfigError(
@@ -122,15 +129,16 @@ class EmbodimentConfig:
 def parse_override(item: str) -> tuple[list[str], Any]:
     """`"ik.backend=placo"` -> (["ik", "backend"], "placo"); values are TOML, else strings."""
     key, sep, value = item.partition("=")
-    if not sep or not key.strip():
+    keys = [k.strip() for k in key.split(".")]
+    if not sep or not all(keys):
         raise ConfigError(
             f"--set {item!r}: expected KEY=VALUE with a dotted key, e.g. ik.backend=placo"
         )
     try:
         parsed = tomllib.loads(f"v = {value.strip()}")["v"]
-    except tomllib.TOMLDecodeError:
+    except (tomllib.TOMLDecodeError, RecursionError):
         parsed = value.strip()
-    return [k.strip() for k in key.split(".")], parsed
+    return keys, parsed
 
 
 def load_config(path: Path, overrides: list[str] | None = None) -> EmbodimentConfig:
@@ -139,9 +147,13 @@ def load_config(path: Path, overrides: list[str] | None = None) -> EmbodimentCon
     if not path.is_file():
         raise MissingFileError(f"embodiment config not found: {path}")
     try:
-        raw = tomllib.loads(path.read_text())
+        raw = tomllib.loads(path.read_bytes().decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not UTF-8 text (byte {exc.start}); expected TOML") from None
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: invalid TOML ({exc})") from None
+        raise ConfigError(f"{path}: invalid TOML ({' '.join(str(exc).split())})") from None
+    except RecursionError:
+        raise ConfigError(f"{path}: TOML nested too deeply") from None
     return config_from_dict(raw, path, overrides)
 
 

@@ -220,6 +220,19 @@ class Embodiment(ABC):
             )
         return q
 
+    def check_joint_plan(self, plan: JointPlan) -> None:
+        """A loaded `JointPlan` fits this robot: its joints, and every waypoint's `q` within the
+        joint ranges (as `check_q`), else a `JointMismatchError` naming the first bad waypoint."""
+        plan.require_joints(self.joint_names)
+        if not len(self.joint_names):
+            return
+        lim = self.limits
+        inside = (plan.q >= lim.lower - 1e-3) & (plan.q <= lim.upper + 1e-3)
+        bad = np.flatnonzero(~inside.all(axis=1))
+        if bad.size:
+            k = int(bad[0])
+            self.check_q(plan.q[k], f"joint plan q at waypoint {k} (t = {plan.times[k]:.3f} s)")
+
     def solve(
         self, plan: ToolPlan, q0: np.ndarray | None = None, *, retime: bool = True
     ) -> JointPlan:

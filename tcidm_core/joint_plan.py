@@ -10,6 +10,7 @@ joint path needed more time to stay within its velocity and acceleration limits
 from __future__ import annotations
 
 import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -48,15 +49,15 @@ class JointPlan:
         times = as_array(self.times, (None,), "times")
         check_times(times)
         n = times.shape[0]
-        joint_names = tuple(str(j) for j in self.joint_names)
-        actuator_names = tuple(str(a) for a in self.actuator_names)
+        joint_names = _names(self.joint_names, "joint_names")
+        actuator_names = _names(self.actuator_names, "actuator_names")
         q = as_array(self.q, (n, len(joint_names)), "q")
         ctrl = as_array(self.ctrl, (n, len(actuator_names)), "ctrl")
         pos = as_array(self.ik_pos_err_m, (n,), "ik_pos_err_m")
         rot = as_array(self.ik_rot_err_rad, (n,), "ik_rot_err_rad")
         reach = np.asarray(self.reachable)
-        if reach.shape != (n,):
-            raise ShapeError(f"reachable: expected shape ({n},), got {reach.shape}")
+        if reach.dtype.kind != "b" or reach.shape != (n,):
+            raise ShapeError(f"reachable: expected {n} booleans, got {reach.dtype} {reach.shape}")
         if self.tool_plan_times is None or np.size(self.tool_plan_times) == 0:
             planned = times.copy()
         else:
@@ -118,22 +119,47 @@ class JointPlan:
             path = path / "joint_plan.npz"
         if not path.is_file():
             raise MissingFileError(f"joint plan file not found: {path}")
+        single = (
+            f"{path}: a single .npy array, not an .npz joint plan; expected the arrays "
+            f"{list(_KEYS)}"
+        )
         try:
-            with np.load(path, allow_pickle=False) as npz:
+            npz = np.load(path, allow_pickle=False)
+            if not isinstance(npz, np.lib.npyio.NpzFile):
+                raise PlanFormatError(single)
+            with npz:
                 missing = [k for k in _KEYS if k not in npz.files]
                 if missing:
                     raise PlanFormatError(f"{path}: missing arrays {missing}; expected {_KEYS}")
                 data = {k: npz[k] for k in _KEYS + _OPTIONAL_KEYS if k in npz.files}
-        except (zipfile.BadZipFile, ValueError, OSError) as exc:
-            raise PlanFormatError(f"{path}: not a readable .npz joint plan ({exc})") from None
+        except (zipfile.BadZipFile, ValueError, OSError, EOFError, zlib.error) as exc:
+            reason = " ".join(str(exc).split())[:200] or type(exc).__name__
+            raise PlanFormatError(f"{path}: not a readable .npz joint plan ({reason})") from None
         return cls(
             times=data["times"],
             q=data["q"],
-            joint_names=tuple(data["joint_names"].tolist()),
+            joint_names=_names(data["joint_names"], "joint_names"),
             ctrl=data["ctrl"],
-            actuator_names=tuple(data["actuator_names"].tolist()),
+            actuator_names=_names(data["actuator_names"], "actuator_names"),
             ik_pos_err_m=data["ik_pos_err_m"],
             ik_rot_err_rad=data["ik_rot_err_rad"],
             reachable=data["reachable"],
             tool_plan_times=data.get("tool_plan_times", np.zeros(0)),
         )
+
+
+def _names(value: object, what: str) -> tuple[str, ...]:
+    """Distinct non-empty names from a sequence or a 1-D string array, else a `ShapeError`."""
+    if isinstance(value, np.ndarray):
+        if value.ndim != 1 or (value.size and value.dtype.kind != "U"):
+            raise ShapeError(
+                f"{what}: expected a 1-D array of names (strings), got {value.dtype} {value.shape}"
+            )
+        items = value.tolist()
+    elif isinstance(value, (tuple, list)):
+        items = list(value)
+    else:
+        raise ShapeError(f"{what}: expected a sequence of names, got {type(value).__name__}")
+    if not all(isinstance(v, str) and v for v in items) or len(set(items)) != len(items):
+        raise ShapeError(f"{what}: expected distinct non-empty names, got {items[:8]!r}")
+    return tuple(items)

@@ -18,6 +18,7 @@ import typing
 from typing import Any, Literal, TypeVar, get_args, get_origin
 
 from tcidm_core.errors import ConfigError
+from tcidm_core.validate import finite_number
 
 T = TypeVar("T")
 
@@ -60,16 +61,14 @@ def _checked(kind: Any, value: Any, where: str, meta: typing.Mapping[str, Any]) 
         return value
     if kind in (int, float):
         ok = isinstance(value, int) if kind is int else isinstance(value, int | float)
-        if isinstance(value, bool) or not ok:
+        if isinstance(value, bool) or not ok or not finite_number(value):
             raise ConfigError(f"{where}: expected {_number(kind, meta)}, got {value!r}")
         if not meta.get("min", -float("inf")) <= value <= meta.get("max", float("inf")):
             raise ConfigError(f"{where}: expected {_number(kind, meta)}, got {value!r}")
         return kind(value)
     if origin is tuple:
         n = meta.get("length")
-        numbers = isinstance(value, list) and all(
-            isinstance(v, int | float) and not isinstance(v, bool) for v in value
-        )
+        numbers = isinstance(value, list) and all(finite_number(v) for v in value)
         if not numbers or (n is not None and len(value) != n):
             size = f"{n} numbers" if n is not None else "numbers"
             raise ConfigError(f"{where}: expected an array of {size}, got {value!r}")
@@ -78,7 +77,7 @@ def _checked(kind: Any, value: Any, where: str, meta: typing.Mapping[str, Any]) 
 
 
 def _number(kind: type, meta: typing.Mapping[str, Any]) -> str:
-    name = "an integer" if kind is int else "a number"
+    name = "an integer" if kind is int else "a finite number"
     lo, hi = meta.get("min"), meta.get("max")
     if lo is not None and hi is not None:
         return f"{name} in [{lo}, {hi}]"

@@ -16,7 +16,7 @@ import numpy as np
 
 from tcidm_core.effector import EffectorState, NoEffector, effector_from_json
 from tcidm_core.errors import MissingFileError, PlanFormatError, ShapeError, UnknownToolError
-from tcidm_core.validate import as_array, check_poses, check_times
+from tcidm_core.validate import as_array, check_poses, check_times, finite_number
 
 FRAME_STATUSES = ("measured", "reacquired", "extrapolated", "held")
 """How a frame's pose was obtained: `measured` from this frame's image (and depth);
@@ -44,9 +44,10 @@ class ToolTrack:
         T = as_array(self.T_base_tcp, (None, 4, 4), f"tool {self.name!r} T_base_tcp")
         check_poses(T, f"tool {self.name!r} T_base_tcp")
         n = T.shape[0]
-        valid = np.asarray(self.valid)
-        if valid.shape != (n,) or valid.dtype.kind not in "bi":
-            raise ShapeError(f"tool {self.name!r} valid: expected {n} booleans, got {valid.shape}")
+        valid = _booleans(self.valid)
+        if valid is None or valid.shape != (n,):
+            got = "other values" if valid is None else f"shape {valid.shape}"
+            raise ShapeError(f"tool {self.name!r} valid: expected {n} booleans, got {got}")
         residual = as_array(self.residual_m, (n,), f"tool {self.name!r} residual_m")
         self.effector.check_length(n, self.name)
         valid = valid.astype(bool)
@@ -82,8 +83,8 @@ class ToolPlan:
     def __post_init__(self) -> None:
         times = as_array(self.times, (None,), "times")
         check_times(times)
-        if not (isinstance(self.fps, (int, float)) and self.fps > 0):
-            raise PlanFormatError(f"fps must be a positive number, got {self.fps!r}")
+        if not (finite_number(self.fps) and self.fps > 0):
+            raise PlanFormatError(f"fps must be a positive finite number, got {self.fps!r}")
         tools = tuple(self.tools)
         if not tools:
             raise PlanFormatError("a ToolPlan needs at least one tool")
@@ -189,7 +190,7 @@ class ToolPlan:
                 ToolTrack(
                     name=name,
                     T_base_tcp=t["T_base_tcp"],
-                    valid=np.asarray(t["valid"], dtype=bool),
+                    valid=t["valid"],
                     residual_m=t["residual_m"],
                     effector=effector_from_json(t.get("effector", {"type": "none"}), name),
                     status=None if status is None else tuple(status),
@@ -206,9 +207,28 @@ class ToolPlan:
         if not path.is_file():
             raise MissingFileError(f"tool plan file not found: {path}")
         try:
-            obj = json.loads(path.read_text())
+            obj = json.loads(path.read_bytes().decode("utf-8"))
+        except UnicodeDecodeError as exc:
+            raise PlanFormatError(
+                f"{path}: not UTF-8 text (byte {exc.start}); expected a JSON tool plan"
+            ) from None
         except json.JSONDecodeError as exc:
             raise PlanFormatError(
                 f"{path}: malformed JSON ({exc.msg} at line {exc.lineno})"
             ) from None
+        except RecursionError:
+            raise PlanFormatError(f"{path}: JSON nested too deeply; expected a tool plan") from None
         return cls.from_json(obj)
+
+
+def _booleans(value: object) -> np.ndarray | None:
+    """`value` as a bool array when it holds only booleans (or 0 / 1), else None."""
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError, OverflowError):  # a ragged nesting
+        return None
+    if arr.dtype.kind == "b":
+        return arr
+    if arr.dtype.kind in "iu" and np.isin(arr, (0, 1)).all():
+        return arr.astype(bool)
+    return None

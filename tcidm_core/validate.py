@@ -10,17 +10,54 @@ ROTATION_TOL = 1e-6
 
 
 def as_array(value: object, shape: tuple[int | None, ...], what: str) -> np.ndarray:
-    """Return `value` as a float64 array of `shape` (None matches any size)."""
+    """Return `value` as a float64 array of `shape` (None matches any size).
+
+    Only numbers are numbers: strings, booleans, None, objects, complex values and ragged
+    nestings are refused with what they were (a JSON `"0.5"` or `true` is not a coordinate)."""
+    expected = f"{what}: expected numbers of shape {_fmt(shape)}"
     try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ShapeError(f"{what}: expected numbers of shape {_fmt(shape)}, got {exc}") from None
+        raw = np.asarray(value)
+    except (TypeError, ValueError, OverflowError):
+        raise ShapeError(f"{expected}, got a ragged nesting (rows of different lengths)") from None
+    if raw.dtype.kind not in "iuf":
+        raise ShapeError(f"{expected}, got {_kind_name(raw)}")
+    try:
+        arr = raw.astype(np.float64)
+    except (TypeError, ValueError, OverflowError) as exc:  # e.g. uint64 beyond float range
+        raise ShapeError(f"{expected}, got values that are not floats ({exc})") from None
     if arr.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, arr.shape)):
         raise ShapeError(f"{what}: expected shape {_fmt(shape)}, got {arr.shape}")
     if not np.all(np.isfinite(arr)):
         bad = np.argwhere(~np.isfinite(arr))[0].tolist()
         raise NonFiniteError(f"{what}: NaN or inf at index {bad}; all values must be finite")
     return arr
+
+
+def _kind_name(arr: np.ndarray) -> str:
+    """What a non-numeric array holds, in words, for an error message."""
+    kind = arr.dtype.kind
+    if kind == "b":
+        return "booleans"
+    if kind in "US":
+        return "strings" if arr.ndim else f"the string {str(arr.item())[:40]!r}"
+    if kind == "c":
+        return "complex numbers"
+    if kind == "O":
+        items = {type(v).__name__ for v in arr.reshape(-1)[:1000]} if arr.size else set()
+        if items == {"int"}:
+            return "integers too large for a float"
+        return "values of type " + ", ".join(sorted(items)) if items else "no values"
+    return f"dtype {arr.dtype}"
+
+
+def finite_number(value: object) -> bool:
+    """A JSON / TOML number (int or float, not a bool) that is finite."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return False
+    try:
+        return bool(np.isfinite(float(value)))
+    except OverflowError:  # an int beyond the float range
+        return False
 
 
 def check_times(times_s: np.ndarray, what: str = "times") -> None:

@@ -15,6 +15,7 @@ within +-`WRONG_BAR_WINDOW_S` (a bar that should not have sounded then, not mere
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -49,10 +50,20 @@ class Melody:
         return max(n.time_s for n in self.notes)
 
 
+TEMPO_RANGE = (1.0, 600.0)
+"""Beats per minute a melody file may ask for."""
+LEAD_IN_MAX_S = 60.0
+"""The longest lead-in (s) before beat 0."""
+
+
 def parse_melody(text: str, source: str = "<melody>", valid_notes: Sequence[str] = ()) -> Melody:
-    """Parse the text format above; errors name the line and what was expected."""
+    """Parse the text format above; errors name the line and what was expected.
+
+    `tempo` and `lead_in` are given at most once, before the notes; beats are finite, >= 0 and
+    in order (non-decreasing down the file: the two hands may strike together, one hand not
+    twice at the same beat)."""
     tempo: float | None = None
-    lead_in = 1.5
+    lead_in: float | None = None
     rows: list[tuple[float, str, str]] = []
     for number, raw in enumerate(text.splitlines(), start=1):
         line = raw.split("#", 1)[0].strip()
@@ -61,47 +72,82 @@ def parse_melody(text: str, source: str = "<melody>", valid_notes: Sequence[str]
         parts = line.split()
         where = f"{source}:{number}"
         if parts[0] in ("tempo", "lead_in"):
+            key = parts[0]
             if len(parts) != 2:
-                raise ConfigError(f"{where}: expected '{parts[0]} <number>', got {line!r}")
-            try:
-                value = float(parts[1])
-            except ValueError:
-                raise ConfigError(
-                    f"{where}: {parts[0]} must be a number, got {parts[1]!r}"
-                ) from None
-            if value <= 0 and parts[0] == "tempo":
-                raise ConfigError(f"{where}: tempo must be > 0 beats per minute")
-            if parts[0] == "tempo":
+                raise ConfigError(f"{where}: expected '{key} <number>', got {line!r}")
+            if (tempo if key == "tempo" else lead_in) is not None:
+                raise ConfigError(f"{where}: {key} given twice; expected it once")
+            if rows:
+                raise ConfigError(f"{where}: {key} after the notes; expected it before them")
+            value = _number(parts[1], f"{where}: {key}")
+            if key == "tempo":
+                lo, hi = TEMPO_RANGE
+                if not lo <= value <= hi:
+                    raise ConfigError(
+                        f"{where}: tempo {parts[1]!r}; expected beats per minute in "
+                        f"[{lo:g}, {hi:g}]"
+                    )
                 tempo = value
             else:
+                if not 0.0 <= value <= LEAD_IN_MAX_S:
+                    raise ConfigError(
+                        f"{where}: lead_in {parts[1]!r}; expected seconds in [0, {LEAD_IN_MAX_S:g}]"
+                    )
                 lead_in = value
             continue
         if len(parts) != 3:
             raise ConfigError(f"{where}: expected 'BEAT HAND NOTE' (e.g. '0.5 L C5'), got {line!r}")
         if tempo is None:
             raise ConfigError(f"{where}: the 'tempo <bpm>' line must come before the notes")
-        try:
-            beat = float(parts[0])
-        except ValueError:
-            raise ConfigError(f"{where}: beat must be a number, got {parts[0]!r}") from None
+        beat = _number(parts[0], f"{where}: beat")
+        if beat < 0:
+            raise ConfigError(f"{where}: beat {parts[0]!r}; expected a beat >= 0")
         hand = parts[1].upper()
         if hand not in HANDS:
             raise ConfigError(f"{where}: hand {parts[1]!r}; valid: {sorted(HANDS)}")
         if valid_notes and parts[2] not in valid_notes:
             raise ConfigError(f"{where}: no bar {parts[2]!r}; bars: {list(valid_notes)}")
+        if rows and beat < rows[-1][0]:
+            raise ConfigError(
+                f"{where}: beat {beat:g} comes before the previous note's beat "
+                f"{rows[-1][0]:g}; notes must be in time order"
+            )
+        if any(b == beat and t == HANDS[hand] for b, t, _ in rows):
+            raise ConfigError(
+                f"{where}: hand {hand} strikes twice at beat {beat:g}; one mallet plays one note "
+                "at a time"
+            )
         rows.append((beat, HANDS[hand], parts[2]))
     if tempo is None or not rows:
         raise ConfigError(f"{source}: a melody needs a 'tempo <bpm>' line and at least one note")
     beat_s = 60.0 / tempo
-    notes = tuple(Note(lead_in + beat * beat_s, note, tool) for beat, tool, note in sorted(rows))
+    start = 1.5 if lead_in is None else lead_in
+    notes = tuple(Note(start + beat * beat_s, note, tool) for beat, tool, note in rows)
     return Melody(tempo, notes, source)
+
+
+def _number(text: str, what: str) -> float:
+    """A finite decimal number, else a `ConfigError` naming `what`."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise ConfigError(f"{what} must be a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise ConfigError(f"{what} must be a finite number, got {text!r}")
+    return value
 
 
 def load_melody(path: Path, valid_notes: Sequence[str] = ()) -> Melody:
     path = Path(path)
     if not path.is_file():
         raise MissingFileError(f"melody file not found: {path}")
-    return parse_melody(path.read_text(), str(path), valid_notes)
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"{path}: not UTF-8 text (byte {exc.start}); expected a melody file"
+        ) from None
+    return parse_melody(text, str(path), valid_notes)
 
 
 def score_onsets(

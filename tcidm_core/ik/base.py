@@ -15,6 +15,7 @@ import numpy as np
 
 from tcidm_core import geometry
 from tcidm_core.errors import ConfigError, IKError
+from tcidm_core.validate import finite_number
 
 
 @dataclass(frozen=True)
@@ -49,10 +50,12 @@ class IKSettings:
                 if not isinstance(value, str):
                     raise ConfigError(f"{where}.{key}: expected a string, got {value!r}")
             elif isinstance(default, int) and not isinstance(default, bool):
-                if not isinstance(value, int) or value < 1:
-                    raise ConfigError(f"{where}.{key}: expected a positive integer, got {value!r}")
-            elif not isinstance(value, (int, float)) or value < 0:
-                raise ConfigError(f"{where}.{key}: expected a number >= 0, got {value!r}")
+                if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= 1000:
+                    raise ConfigError(
+                        f"{where}.{key}: expected a positive integer (at most 1000), got {value!r}"
+                    )
+            elif not finite_number(value) or value < 0:
+                raise ConfigError(f"{where}.{key}: expected a finite number >= 0, got {value!r}")
             values[key] = value
         return cls(**values)
 

@@ -13,7 +13,6 @@ per arm, one value per joint in the arm's joint order:
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -21,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from tcidm_core.errors import ConfigError
+from tcidm_core.validate import finite_number
 
 KEYS = ("acceleration_rad_s2", "jerk_rad_s3")
 
@@ -90,10 +90,7 @@ def _per_joint(
             f"{where}: required for {embodiment}, {expected} from the maker's datasheet"
         )
     ok = isinstance(value, list) and len(value) == len(joints)
-    ok = ok and all(
-        isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0
-        for v in value
-    )
+    ok = ok and all(finite_number(v) and v > 0 for v in value)
     if not ok:
         raise ConfigError(f"{where}: expected {expected}, got {value!r}")
     return [float(v) for v in value]

@@ -22,7 +22,7 @@ import numpy as np
 
 from tcidm_core.effector import NoEffector
 from tcidm_core.embodiment import Embodiment
-from tcidm_core.errors import BundleError, JointMismatchError
+from tcidm_core.errors import BundleError, JointMismatchError, UnknownToolError
 from tcidm_core.heads.aperture import estimate_aperture
 from tcidm_core.ik.base import pose_errors
 from tcidm_core.perception.backends import apply_depth_backend, frame0_mask, point_tracker
@@ -128,6 +128,18 @@ def initial_poses(bundle: PlanBundle, embodiment: Embodiment) -> dict[str, np.nd
     given = bundle.T_base_tcp0
     if "" in given and len(tools) == 1:
         given = {tools[0]: given[""]}
+    for what, names in (("T_base_tcp0", given), ("effector0", bundle.effector0)):
+        if "" in names and len(tools) > 1:
+            raise UnknownToolError(
+                f"meta.json {what}: one value for {embodiment.name}'s {len(tools)} tools; "
+                f"expected an object keyed by tool name {tools}"
+            )
+        unknown = sorted(set(names) - set(tools) - {""})
+        if unknown:
+            raise UnknownToolError(
+                f"meta.json {what}: unknown tool(s) {unknown}; {embodiment.name}'s tools are "
+                f"{tools}"
+            )
     fk = embodiment.fk(bundle.q0) if bundle.q0 is not None else {}
     for tool in tools:
         if tool in given and tool in fk:

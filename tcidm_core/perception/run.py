@@ -14,7 +14,12 @@ from tcidm_core.embodiment import Embodiment
 from tcidm_core.joint_plan import JointPlan
 from tcidm_core.perception.bundle import PlanBundle, load_bundle
 from tcidm_core.perception.overlay import write_overlay
-from tcidm_core.perception.pipeline import PerceptionResult, PerceptionSettings, perceive
+from tcidm_core.perception.pipeline import (
+    PerceptionResult,
+    PerceptionSettings,
+    initial_poses,
+    perceive,
+)
 from tcidm_core.registry import Registry
 
 BUNDLE_FILES = ("meta.json", "video.mp4", "frames", "depth0.npy", "depth0.png")
@@ -41,8 +46,7 @@ def run_bundle(
     """
     bundle = load_bundle(bundle_dir)
     seen = target if bundle.embodiment == target.name else registry.create(bundle.embodiment)
-    if bundle.q0 is not None:
-        seen.check_q(bundle.q0, "meta.json q0")  # before minutes of perception
+    initial_poses(bundle, seen)  # q0 in range, FK consistent, tools known: before perception
     with tqdm(
         total=bundle.n_frames, desc="perception", unit="frame", leave=False, disable=None
     ) as bar:

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from tcidm_core.errors import ConfigError
+from tcidm_core.validate import finite_number
 
 SOLVERS = ("robust", "topk", "centroid")
 DEPTH_MODES = ("auto", "per_frame", "frame0")
@@ -127,4 +128,10 @@ def perception_settings(table: dict[str, Any]) -> PerceptionSettings:
             raise ConfigError(
                 f"[perception].{key}: expected a {type(default).__name__}, got {value!r}"
             )
+        if isinstance(default, (int, float)) and not isinstance(default, bool):
+            if not (finite_number(value) and 0 <= value <= 1e9):
+                raise ConfigError(
+                    f"[perception].{key}: expected a finite {type(default).__name__} >= 0, got "
+                    f"{value!r}"
+                )
     return PerceptionSettings(**table, backend_options=options)

@@ -10,7 +10,6 @@ the rendered bundles carry none).
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 from typing import Any
@@ -22,7 +21,7 @@ from tcidm_core.camera import PinholeCamera
 from tcidm_core.effector import HandState
 from tcidm_core.errors import BundleError, ConfigError, MissingDependencyError, ToolNotVisibleError
 from tcidm_core.hands import human
-from tcidm_core.perception.bundle import read_frames
+from tcidm_core.perception.bundle import load_bundle
 from tcidm_core.perception.tracking.hand_track import track_hand_region
 from tcidm_core.tool_plan import ToolPlan
 
@@ -90,13 +89,11 @@ def perceive_hand(bundle: Path, keypoints: str = "auto") -> tuple[ToolPlan, dict
     if keypoints not in KEYPOINT_SOURCES:
         raise ConfigError(f"keypoints: {keypoints!r}; valid: {list(KEYPOINT_SOURCES)}")
     bundle = Path(bundle)
-    meta = json.loads((bundle / "meta.json").read_text())
-    frames = read_frames(bundle)
-    depth0 = np.load(bundle / "depth0.npy", allow_pickle=False)
-    cam = meta["camera"]
-    camera = PinholeCamera(
-        cam["width"], cam["height"], np.array(cam["K"]), np.array(cam["T_base_camera"])
-    )
+    loaded = load_bundle(bundle)  # every meta.json field, the video and depth0 checked
+    frames = loaded.frames
+    depth0 = loaded.depth0_m
+    camera = loaded.camera
+    meta = loaded.meta
     handedness = meta.get("handedness", "right")
     gt_path = bundle / "ground_truth.npz"
     source = keypoints
@@ -121,9 +118,9 @@ def perceive_hand(bundle: Path, keypoints: str = "auto") -> tuple[ToolPlan, dict
             gt_path, allow_pickle=False
         ) as gt:  # a perfect 2D detector at frame 0: the true landmarks
             first_px, _ = camera.project(gt["keypoints_base"][0])
-    tcp0 = meta.get("T_base_tcp0", {}).get("hand")
+    tcp0 = loaded.T_base_tcp0.get("hand")
     if tcp0 is not None:
-        T0 = np.array(tcp0, dtype=np.float64)
+        T0 = tcp0
     elif first_px is not None:
         T0 = tcp0_from_landmarks(first_px, kp[0], depth0, camera)
     else:
@@ -131,8 +128,8 @@ def perceive_hand(bundle: Path, keypoints: str = "auto") -> tuple[ToolPlan, dict
     start = time.perf_counter()
     track = track_hand_region(frames, depth0, camera, T0)
     track_ms = (time.perf_counter() - start) / len(frames) * 1e3
-    times = np.arange(len(frames)) / float(meta["fps"])
-    plan = ToolPlan.single("hand", times, track.T_base_tcp, HandState(kp, handedness), meta["fps"])
+    times = loaded.times
+    plan = ToolPlan.single("hand", times, track.T_base_tcp, HandState(kp, handedness), loaded.fps)
     kp_err = None
     if source == "mediapipe" and kp_gt is not None:
         kp_err = float(np.linalg.norm(kp - kp_gt, axis=-1).mean() * 1e3)

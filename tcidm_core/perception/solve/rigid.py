@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from tcidm_core.errors import DepthError
+
 
 def kabsch(src: np.ndarray, dst: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
     """T (4x4) minimising sum w_i |R src_i + p - dst_i|^2 (src, dst: (N, 3), N >= 3)."""
@@ -84,6 +86,10 @@ def rigid_top_k(prev: np.ndarray, curr: np.ndarray, k: int) -> np.ndarray:
     return np.argsort(score)[: min(k, prev.shape[0])]
 
 
+MIN_ALIGNMENT_PIXELS = 10
+"""Fewest pixel pairs (relative, metric) an affine depth alignment is fitted on."""
+
+
 def fit_scale_shift(
     relative: np.ndarray, metric: np.ndarray, trim: float = 0.2, iterations: int = 3
 ) -> tuple[float, float]:
@@ -94,6 +100,11 @@ def fit_scale_shift(
     """
     x = np.asarray(relative, dtype=np.float64).ravel()
     y = np.asarray(metric, dtype=np.float64).ravel()
+    if x.shape[0] < MIN_ALIGNMENT_PIXELS:
+        raise DepthError(
+            f"relative depth: {x.shape[0]} pixels valid in both it and the metric depth; "
+            f"expected at least {MIN_ALIGNMENT_PIXELS} to fit its scale and shift"
+        )
     keep = np.ones(x.shape[0], dtype=bool)
     s, d = 1.0, 0.0
     for _ in range(iterations):
