@@ -14,7 +14,7 @@ import numpy as np
 
 from tcidm_core import __version__
 from tcidm_core.cli_args import parse_q0, parse_size
-from tcidm_core.errors import ConfigError, PluginLoadError, TcidmError
+from tcidm_core.errors import ConfigError, MissingFileError, PluginLoadError, TcidmError
 from tcidm_core.registry import Registry, load_registry
 
 DEFAULT_EMBODIMENT = "franka_2f85"
@@ -78,6 +78,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     from tcidm_core.tool_plan import ToolPlan
 
     source = Path(args.input)
+    if not source.exists():
+        raise MissingFileError(
+            f"{source}: not found; expected a plan bundle folder (meta.json, video, depth0) or a "
+            "tool_plan.json"
+        )
     registry = _registry(args)
     embodiment = registry.create(
         args.embodiment, Path(args.config) if args.config else None, list(args.set or [])

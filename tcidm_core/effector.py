@@ -38,10 +38,19 @@ class GripperState:
     def __post_init__(self) -> None:
         a = as_array(self.aperture, (None,), "effector.aperture")
         a_m = as_array(self.aperture_m, (a.shape[0],), "effector.aperture_m")
-        if np.any(a < -1e-9) or np.any(a > 1 + 1e-9):
-            raise ShapeError("effector.aperture: normalised aperture must lie in [0, 1]")
-        if np.any(a_m < 0):
-            raise ShapeError("effector.aperture_m: aperture in metres must be >= 0")
+        bad = np.flatnonzero((a < -1e-9) | (a > 1 + 1e-9))
+        if bad.size:
+            k = int(bad[0])
+            raise ShapeError(
+                f"effector.aperture: {a[k]:g} at frame {k}; a normalised aperture must lie in "
+                "[0, 1] (0 closed, 1 open)"
+            )
+        bad = np.flatnonzero(a_m < 0)
+        if bad.size:
+            k = int(bad[0])
+            raise ShapeError(
+                f"effector.aperture_m: {a_m[k]:g} at frame {k}; an aperture in metres must be >= 0"
+            )
         object.__setattr__(self, "aperture", a)
         object.__setattr__(self, "aperture_m", a_m)
 

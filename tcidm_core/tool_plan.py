@@ -46,7 +46,7 @@ class ToolTrack:
         n = T.shape[0]
         valid = _booleans(self.valid)
         if valid is None or valid.shape != (n,):
-            got = "other values" if valid is None else f"shape {valid.shape}"
+            got = repr(self.valid)[:60] if valid is None else f"shape {valid.shape}"
             raise ShapeError(f"tool {self.name!r} valid: expected {n} booleans, got {got}")
         residual = as_array(self.residual_m, (n,), f"tool {self.name!r} residual_m")
         self.effector.check_length(n, self.name)

@@ -183,7 +183,10 @@ def test_run_flags_collisions_in_the_report_and_fails_on_request(
         ("collision.voxel_m=0", r"\[collision\]\.voxel_m: expected > 0 m, got 0"),
         ("collision.voxel=0.01", r"\[collision\]: unknown key\(s\) \['voxel'\]"),
         ("collision.fail=1", r"\[collision\]\.fail: expected true or false, got 1"),
-        ("collision.robot_margin_m=-0.1", r"robot_margin_m: expected a number >= 0, got -0.1"),
+        (
+            "collision.robot_margin_m=-0.1",
+            r"robot_margin_m: expected a finite number >= 0, got -0.1",
+        ),
     ],
 )
 def test_bad_collision_settings_are_refused(override: str, message: str) -> None:

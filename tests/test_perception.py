@@ -225,8 +225,11 @@ def test_q0_of_the_wrong_length(
 ) -> None:
     folder = _copy(bundle_dir, tmp_path)
     _edit_meta(folder, q0=[0.0, 0.1, 0.2])
-    _fails(capsys, folder, tmp_path, "3 joint values")
-    with pytest.raises(JointMismatchError):
+    _fails(capsys, folder, tmp_path, "meta.json q0: 3 values for the 7 joint_names")
+    with pytest.raises(BundleError):
+        load_bundle(folder)
+    _edit_meta(folder, joint_names=None)  # no joint names: the robot's joint count decides
+    with pytest.raises(JointMismatchError, match="3 joint values, franka_2f85 has 7 joints"):
         perceive(load_bundle(folder), franka)
 
 

@@ -181,8 +181,9 @@ def _load_npy(path: Path) -> np.ndarray:
     """One `.npy` array (no pickles), or a `DepthError` naming the file and what it was."""
     try:
         arr = np.load(path, allow_pickle=False)
-    except (ValueError, OSError, EOFError, SyntaxError, tokenize.TokenError) as exc:
-        # A garbled header: numpy parses it as a Python literal (SyntaxError, TokenError).
+    except (SyntaxError, tokenize.TokenError):  # numpy parses the header as a Python literal
+        raise DepthError(f"{path}: not a readable .npy array (garbled header)") from None
+    except (ValueError, OSError, EOFError) as exc:
         raise DepthError(f"{path}: not a readable .npy array ({_one_line(exc)})") from None
     if not isinstance(arr, np.ndarray):  # an .npz archive under a .npy name
         arr.close()
@@ -266,7 +267,7 @@ def _camera(meta: dict[str, Any]) -> PinholeCamera:
     except PlanValidationError as exc:
         raise CameraError(f"meta.json {exc}") from None
     if not (K[0, 0] > 0 and K[1, 1] > 0 and K[0, 2] > 0 and K[1, 2] > 0):
-        raise CameraError(f"camera.K: fx, fy, cx, cy must be positive, got {K.tolist()}")
+        raise CameraError(f"meta.json camera.K: fx, fy, cx, cy must be positive, got {K.tolist()}")
     try:
         T = as_array(cam["T_base_camera"], (4, 4), "camera.T_base_camera")
         check_poses(T[None], "camera.T_base_camera", tol=1e-5)
