@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import shutil
 import tempfile
 from collections.abc import Iterator
@@ -16,12 +17,16 @@ def staged_output(out: Path) -> Iterator[Path]:
     A failed command therefore leaves nothing partial in `out`.
     """
     out = Path(out)
+    created = [p for p in (out.parent, *out.parent.parents) if not p.exists()]
     out.parent.mkdir(parents=True, exist_ok=True)
     stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     try:
         yield stage
     except BaseException:
         shutil.rmtree(stage, ignore_errors=True)
+        for folder in created:  # the parents made for `out`, innermost first, if still empty
+            with contextlib.suppress(OSError):
+                folder.rmdir()
         raise
     out.mkdir(parents=True, exist_ok=True)
     for item in stage.iterdir():

@@ -12,7 +12,6 @@ import contextlib
 import io
 import os
 import re
-import shutil
 from pathlib import Path
 from typing import Any
 
@@ -153,8 +152,9 @@ def _render(messages: dict[str, str]) -> str:
         "",
         "Every loader refuses bad input with one line that names the field, the value and what",
         "was expected; the CLI prints it after `tcidm: error: ` and exits with code 2, and a refused",
-        "command writes nothing (outputs are staged and moved into place only on success,",
-        "`tcidm_core/outdir.py`). Errors are `TcidmError` subclasses (`tcidm_core/errors.py`).",
+        "command writes nothing (outputs are staged and moved into place only on success, and the",
+        "parent folders made for them are removed again, `tcidm_core/outdir.py`). Errors are",
+        "`TcidmError` subclasses (`tcidm_core/errors.py`).",
         "",
         "Each kind below is made by `tests/bad_input_catalogue.py` from a valid input and run through",
         "the command of its loader by `tests/test_bad_input_catalogue.py`, which checks the exit code,",
@@ -169,8 +169,11 @@ def _render(messages: dict[str, str]) -> str:
         "",
         "Checks that need the robot run before perception: `q0` within the joint ranges (1 mrad of",
         "slack), `T_base_tcp0` within 5 mm / 3 deg of the forward kinematics of `q0`",
-        "(`perception/pipeline.py` `FK_TOLERANCE`; rendered bundles agree to 0 mm, both come from",
-        "one simulated state), `joint_names` the robot's, `T_base_tcp0` / `effector0` keyed by its",
+        "(`perception/pipeline.py` `FK_TOLERANCE`, tested at 4 / 6 mm and 2.5 / 3.5 deg by",
+        "`tests/test_input_checks.py`; the bundles the project renders agree far inside it: the",
+        "Franka + 2F-85, the dual UR5 xylophone and the Meta-World Sawyer bundles within 1e-6 mm /",
+        "1e-5 deg, as pose and joints come from one simulated state), `joint_names` the robot's,",
+        "`T_base_tcp0` / `effector0` keyed by its",
         "tools. Times must be strictly increasing in a ToolPlan and a JointPlan, and non-decreasing",
         "in a melody file (two hands may strike on one beat, one hand not twice).",
         "",
@@ -192,8 +195,11 @@ def test_staged_output_leaves_no_folder_when_the_command_fails(tmp_path: Path) -
     """The mechanism the catalogue relies on, on its own: a failure inside the stage."""
     from tcidm_core.outdir import staged_output
 
-    with pytest.raises(RuntimeError), staged_output(tmp_path / "out") as stage:
-        (stage / "tool_plan.json").write_text("{}")
-        raise RuntimeError("failed half way")
-    assert not (tmp_path / "out").exists() and list(tmp_path.iterdir()) == []
-    shutil.rmtree(tmp_path, ignore_errors=True)
+    for out in (tmp_path / "out", tmp_path / "new" / "deeper" / "out"):
+        with pytest.raises(RuntimeError), staged_output(out) as stage:
+            (stage / "tool_plan.json").write_text("{}")
+            raise RuntimeError("failed half way")
+        assert list(tmp_path.iterdir()) == [], "a folder was left behind"
+    with staged_output(tmp_path / "new" / "out") as stage:
+        (stage / "report.json").write_text("{}")
+    assert [p.name for p in (tmp_path / "new" / "out").iterdir()] == ["report.json"]
