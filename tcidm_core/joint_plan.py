@@ -133,8 +133,16 @@ class JointPlan:
                     raise PlanFormatError(f"{path}: missing arrays {missing}; expected {_KEYS}")
                 data = {k: npz[k] for k in _KEYS + _OPTIONAL_KEYS if k in npz.files}
         except (zipfile.BadZipFile, ValueError, OSError, EOFError, zlib.error) as exc:
-            reason = " ".join(str(exc).split())[:200] or type(exc).__name__
-            raise PlanFormatError(f"{path}: not a readable .npz joint plan ({reason})") from None
+            raise PlanFormatError(
+                f"{path}: not a readable .npz joint plan ({_reason(exc)})"
+            ) from None
+        except (NotImplementedError, RuntimeError) as exc:
+            # zipfile's refusals of a member's flags: an unsupported compression or feature
+            # (NotImplementedError), an encrypted member (RuntimeError).
+            raise PlanFormatError(
+                f"{path}: not a readable .npz joint plan (a zip feature numpy cannot read: "
+                f"{_reason(exc)})"
+            ) from None
         return cls(
             times=data["times"],
             q=data["q"],
@@ -146,6 +154,10 @@ class JointPlan:
             reachable=data["reachable"],
             tool_plan_times=data.get("tool_plan_times", np.zeros(0)),
         )
+
+
+def _reason(exc: BaseException) -> str:
+    return " ".join(str(exc).split())[:200] or type(exc).__name__
 
 
 def _names(value: object, what: str) -> tuple[str, ...]:

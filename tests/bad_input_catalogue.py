@@ -514,6 +514,18 @@ def joint_plan_empty(c: Ctx) -> list[str]:
     return c.replay(path)
 
 
+@case("joint_plan", "a zip whose members are marked encrypted")
+def joint_plan_encrypted(c: Ctx) -> list[str]:
+    path = c.joint_plan_file()
+    data = bytearray(path.read_bytes())
+    at = data.find(b"PK\x01\x02")  # each central-directory entry: flag bits at +8
+    while at >= 0:
+        data[at + 8] |= 0x01
+        at = data.find(b"PK\x01\x02", at + 4)
+    path.write_bytes(bytes(data))
+    return c.replay(path)
+
+
 @case("joint_plan", "the q array missing")
 def joint_plan_missing_array(c: Ctx) -> list[str]:
     return c.replay(c.joint_plan_file(q=None))

@@ -25,6 +25,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
 import pytest
 from fuzz_inputs import (
@@ -153,6 +154,8 @@ def bundle_inputs(bundle_dir: Path) -> st.SearchStrategy[tuple[str, Any]]:
     depth0 = np.load(bundle_dir / "depth0.npy")
     video = (bundle_dir / "video.mp4").read_bytes()
     depth_k = (bundle_dir / "depth" / "000001.npy").read_bytes()
+    frame_png = cv2.imencode(".png", load_bundle(bundle_dir).frames[0][..., ::-1])[1].tobytes()
+    depth_png = cv2.imencode(".png", (depth0 * 1000).astype(np.uint16))[1].tobytes()
     arrays = st.one_of(
         st.just(depth0.astype(np.float16)),
         st.just(depth0 * 1000.0),
@@ -175,6 +178,8 @@ def bundle_inputs(bundle_dir: Path) -> st.SearchStrategy[tuple[str, Any]]:
         st.tuples(st.just("depth_k"), arrays),
         st.tuples(st.just("depth_k_bytes"), mutated_bytes(depth_k)),
         st.tuples(st.just("video_bytes"), mutated_bytes(video)),
+        st.tuples(st.just("frames_png"), mutated_bytes(frame_png)),
+        st.tuples(st.just("depth0_png"), mutated_bytes(depth_png)),
         st.tuples(
             st.just("remove"),
             st.sampled_from(["meta.json", "video.mp4", "depth0.npy", "depth/000000.npy"]),
@@ -206,6 +211,15 @@ def apply_bundle_input(folder: Path, case: tuple[str, Any]) -> None:
         (folder / "depth" / "000001.npy").write_bytes(value)
     elif kind == "video_bytes":
         (folder / "video.mp4").write_bytes(value)
+    elif kind == "frames_png":  # frames/ instead of the video, the middle one damaged
+        png = cv2.imencode(".png", cv2.VideoCapture(str(folder / "video.mp4")).read()[1])[1]
+        (folder / "video.mp4").unlink()
+        (folder / "frames").mkdir()
+        for k in range(3):
+            (folder / "frames" / f"{k:06d}.png").write_bytes(value if k == 1 else png.tobytes())
+    elif kind == "depth0_png":  # depth0.png (uint16 mm) instead of depth0.npy, damaged
+        (folder / "depth0.npy").unlink()
+        (folder / "depth0.png").write_bytes(value)
     elif kind == "remove":
         (folder / value).unlink()
 

@@ -391,7 +391,7 @@ def load_bundle(path: str | Path) -> PlanBundle:
         )
     instruction = _text(meta, "instruction", "")
     handedness = meta.get("handedness", "right")
-    if handedness not in ("left", "right") or not isinstance(handedness, str):
+    if not isinstance(handedness, str) or handedness not in ("left", "right"):
         raise BundleError(f"meta.json handedness: {_short(handedness)}; expected 'left' or 'right'")
     frames = read_frames(folder)
     n, h, w = frames.shape[:3]
