@@ -151,3 +151,19 @@ def test_held_check_must_be_a_boolean(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match=r"\[effector\]\.held_check: expected true or false"):
         GripperHeadConfig.from_table({"held_check": "yes"})
     assert GripperHeadConfig.from_table({}).held_check is False
+
+
+def test_a_moving_camera_skips_the_check_with_a_warning(
+    scene: tuple[PlanBundle, GroundTruth],
+) -> None:
+    bundle, truth = scene
+    poses = np.repeat(bundle.camera.T_base_camera[None], bundle.n_frames, axis=0)
+    poses[:, 0, 3] += np.linspace(0.0, 0.05, bundle.n_frames)  # 5 cm along the plan
+    moving = replace(bundle, camera_poses=poses)
+    franka = load_registry().create("franka_2f85", overrides=["effector.source=learned"])
+    n = bundle.n_frames
+    _, info, warnings = estimate_aperture(
+        moving, franka, "gripper", truth.T_base_tcp, np.zeros(n), depth_per_frame=False
+    )
+    assert "held" not in info
+    assert any("held_check skipped: the bundle's camera_poses move" in w for w in warnings)

@@ -21,6 +21,7 @@ import numpy as np
 
 from tcidm_core.effector import GripperState
 from tcidm_core.errors import ConfigError, MissingFileError
+from tcidm_core.geometry import pose_errors
 from tcidm_core.heads.config import SOURCES, GripperHeadConfig
 from tcidm_core.heads.fusion import closing_axis_visibility, fuse_apertures
 from tcidm_core.heads.timing import align_to_rest, rest_mask
@@ -158,7 +159,12 @@ def estimate_aperture(
             f"tool {tool!r}: the geometric head needs depth at every frame; aperture held "
             "from frame 0 (use source = 'learned')"
         )
-    if config.source != "scripted" and config.held_check:
+    if config.source != "scripted" and config.held_check and _camera_moves(bundle):
+        warnings.append(
+            f"tool {tool!r}: held_check skipped: the bundle's camera_poses move, and the check "
+            "compares what is between the fingers with a static scene"
+        )
+    elif config.source != "scripted" and config.held_check:
         state, info["held"], held_warnings = _held(
             state, bundle, embodiment, tool, T_base_tcp, stroke
         )
@@ -193,6 +199,15 @@ def _timed(
         for a, b in moves
     ]
     return GripperState.from_metres(aligned * stroke_m, stroke_m), info, warnings
+
+
+def _camera_moves(bundle: PlanBundle) -> bool:
+    """Whether the bundle's per-frame camera poses (if any) move by over 1 mm or 0.1 deg."""
+    poses = bundle.camera_poses
+    if poses is None or len(poses) < 2:
+        return False
+    dp, dr = pose_errors(poses, np.broadcast_to(poses[0], poses.shape))
+    return bool(np.max(dp) > 1e-3 or np.max(dr) > np.deg2rad(0.1))
 
 
 def _held(
