@@ -10,6 +10,7 @@ import mujoco
 import pytest
 
 from tcidm_core import cli
+from tcidm_core.cli import plugins as cli_plugins
 from tcidm_core.errors import ModelError
 from tcidm_core.motion import wobble_trajectory
 from tcidm_core.mujoco_errors import compile_spec, one_line
@@ -124,7 +125,7 @@ def test_a_mujoco_fatal_error_from_a_command_is_one_line_with_exit_2(
     def fatal(args: object) -> int:
         raise mujoco.FatalError("mj_stackAlloc: out of memory\nincrease the memory size")
 
-    monkeypatch.setattr(cli, "cmd_plugins", fatal)
+    monkeypatch.setattr(cli_plugins, "cmd_plugins", fatal)
     assert cli.main(["plugins"]) == 2
     err = capsys.readouterr().err
     assert err == "tcidm: error: MuJoCo: mj_stackAlloc: out of memory; increase the memory size\n"
@@ -134,7 +135,7 @@ def test_other_exceptions_are_not_swallowed(monkeypatch: pytest.MonkeyPatch) -> 
     def bug(args: object) -> int:
         raise ZeroDivisionError("a bug")
 
-    monkeypatch.setattr(cli, "cmd_plugins", bug)
+    monkeypatch.setattr(cli_plugins, "cmd_plugins", bug)
     with pytest.raises(ZeroDivisionError):
         cli.main(["plugins"])
     assert one_line(ValueError("a\n  b  c\n\n")) == "a; b c"
