@@ -23,7 +23,9 @@ from tcidm_core.registry import load_registry
 from tcidm_core.render import GroundTruth, RenderOptions, plan_scene, render_bundle
 from tcidm_core.render import randomized as rnd
 from tcidm_core.render.random_layout import occluder_count
-from tcidm_core.render.scene import build_spec, sample_camera, tool_geom_ids
+from tcidm_core.render.sampling import sample_camera
+from tcidm_core.render.scene import build_spec
+from tcidm_core.render.tool import tool_geom_ids
 
 REFERENCE = Path(__file__).parent / "data" / "demo_reference.npz"
 SEED = 11

@@ -26,7 +26,8 @@ from tcidm_core.errors import TcidmError
 from tcidm_core.joint_plan import JointPlan
 from tcidm_core.outdir import staged_output
 from tcidm_core.render.relative_depth import RelativeDepth
-from tcidm_core.render.scene import CAMERA, tool_geom_ids
+from tcidm_core.render.scene import CAMERA
+from tcidm_core.render.tool import tool_geom_ids
 from tcidm_core.render.visibility import open_renderer, scene_option, tool_mask
 from tcidm_core.sim.xylophone import Xylophone
 

@@ -39,7 +39,8 @@ from tcidm_core.render.layout import Layout
 from tcidm_core.render.options import RenderOptions
 from tcidm_core.render.plan import plan_scene
 from tcidm_core.render.relative_depth import RelativeDepth
-from tcidm_core.render.scene import CAMERA, build_spec, tool_geom_ids
+from tcidm_core.render.scene import CAMERA, build_spec
+from tcidm_core.render.tool import tool_geom_ids
 from tcidm_core.render.visibility import open_renderer, scene_option, tool_mask
 from tcidm_core.sim.replay import replay
 

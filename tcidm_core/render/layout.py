@@ -28,17 +28,15 @@ from tcidm_core.errors import TcidmError
 from tcidm_core.mujoco_errors import compile_spec
 from tcidm_core.render.expert import ExpertMotion, expert_motion
 from tcidm_core.render.options import RenderOptions
-from tcidm_core.render.scene import (
-    OCCLUDER,
-    Occluder,
-    SceneVariation,
-    build_spec,
+from tcidm_core.render.sampling import (
     sample_camera,
     sample_distractors,
     sample_lighting,
     sample_occluder,
-    tool_geom_ids,
 )
+from tcidm_core.render.scene import OCCLUDER, build_spec
+from tcidm_core.render.tool import tool_geom_ids
+from tcidm_core.render.variation import Occluder, SceneVariation
 from tcidm_core.render.visibility import ToolView
 
 STREAMS = ("task", "scene", "camera", "occluder", "depth")

@@ -49,15 +49,10 @@ from tcidm_core.render.layout import (
     streams,
 )
 from tcidm_core.render.options import RenderOptions
-from tcidm_core.render.scene import (
-    OCCLUDER,
-    Lighting,
-    Occluder,
-    SceneVariation,
-    build_spec,
-    sample_camera,
-    tool_geom_ids,
-)
+from tcidm_core.render.sampling import sample_camera
+from tcidm_core.render.scene import OCCLUDER, build_spec
+from tcidm_core.render.tool import tool_geom_ids
+from tcidm_core.render.variation import Lighting, Occluder, SceneVariation
 from tcidm_core.render.visibility import ToolView
 from tcidm_core.sim.replay import replay
 from tcidm_core.sim.scene import Box, compose_scene

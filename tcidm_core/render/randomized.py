@@ -4,7 +4,7 @@ Wider than the demo's scenes, for benchmarks on conditions nothing was tuned on.
 frame, metres, degrees):
 - camera `CAMERA_DISTANCE_M` from the workspace centre (the middle of the clip's planned TCP
   path, 5 cm up, as in the demo, before any face-on turn), elevation `CAMERA_ELEVATION_DEG`, azimuth `CAMERA_AZIMUTH_DEG` from the front (+x), vertical
-  field of view `CAMERA_FOVY_DEG` (`scene.sample_camera`);
+  field of view `CAMERA_FOVY_DEG` (`sampling.sample_camera`);
 - `LIGHTS` lights of random colour and direction (the first casts the shadows);
 - table and floor textures from `SURFACES`; `DISTRACTORS` boxes, cylinders and spheres, some of
   the gripper's colour; gripper looks `GRIPPER_LOOKS`; 0-2 occluder bars (`layout`);
@@ -23,8 +23,8 @@ from dataclasses import replace
 import numpy as np
 
 from tcidm_core.demos.pick_place import PickPlaceTask
-from tcidm_core.render.scene import Lamp, Lighting
 from tcidm_core.render.textures import rgb_from_hsv
+from tcidm_core.render.variation import Lamp, Lighting
 from tcidm_core.sim.scene import TABLE_CENTER_XY, TABLE_SIZE_XY, Box
 
 CAMERA_DISTANCE_M = (0.7, 1.4)

@@ -1,24 +1,20 @@
-"""The rendered scene: what a seed varies (lights, distractors, textures, occluder) and its MjSpec.
+"""The rendered scene's MjSpec: the embodiment's MJCF with a `SceneVariation`'s lights, sky,
+surfaces, distractors, tool look, occluders and the bundle camera `render`.
 
 Frames: the robot base frame is the world frame; the table top is z = 0 (`tcidm_core.sim.scene`).
-Positions in metres, angles in degrees where the name says `_deg`. Sampling functions take a
-`numpy.random.Generator` and are pure, so a seed fixes the scene.
+Positions in metres. What a seed varies: `render.variation`; how it is drawn: `render.sampling`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
-from typing import Any
 
 import mujoco
 import numpy as np
 
 from tcidm_core.camera import PinholeCamera
-from tcidm_core.demos.pick_place import CUBE_HALF_M, PickPlaceTask
+from tcidm_core.demos.pick_place import CUBE_HALF_M
 from tcidm_core.embodiment import Embodiment
-from tcidm_core.errors import TcidmError
-from tcidm_core.mujoco_errors import compile_spec
 from tcidm_core.render.textures import (
     add_texture_material,
     blob_texture,
@@ -29,7 +25,9 @@ from tcidm_core.render.textures import (
     rgb_from_hsv,
     wood_texture,
 )
-from tcidm_core.sim.scene import TABLE_CENTER_XY, TABLE_SIZE_XY, Box, Marker, compose_scene
+from tcidm_core.render.tool import paint_tool, texture_tool
+from tcidm_core.render.variation import Lighting, Occluder, SceneVariation
+from tcidm_core.sim.scene import Box, Marker, compose_scene
 from tcidm_core.sim.view import PREFIX
 
 CAMERA = PREFIX + "render"
@@ -42,243 +40,6 @@ SURFACE_TEXTURES = {
     "checker": checker_texture,
     "photo": photo_texture,
 }
-VISIBLE_GROUPS = 3
-"""MuJoCo renders geom groups 0-2 by default; higher groups (collision geoms) stay hidden."""
-
-
-@dataclass(frozen=True)
-class Lamp:
-    """A directional light shining along `dir` (unit vector, base frame) with colour `diffuse`."""
-
-    dir: tuple[float, float, float]
-    diffuse: tuple[float, float, float]
-
-
-@dataclass(frozen=True)
-class Lighting:
-    """Key light (shadows) from `key_dir` (unit vector, towards the scene), a fill light (off at
-    0), headlight, and `extra` directional lights without shadows."""
-
-    key_dir: tuple[float, float, float]
-    key_diffuse: tuple[float, float, float]
-    fill_diffuse: float
-    ambient: float
-    headlight: float
-    extra: tuple[Lamp, ...] = ()
-
-
-@dataclass(frozen=True)
-class Occluder:
-    """A static capsule between camera and tool path: axis from `p0_m` to `p1_m` (base frame)."""
-
-    p0_m: tuple[float, float, float]
-    p1_m: tuple[float, float, float]
-    radius_m: float
-    rgba: tuple[float, float, float, float]
-
-
-@dataclass(frozen=True)
-class SceneVariation:
-    """Everything of the scene a seed decides, besides the robot's motion."""
-
-    task: PickPlaceTask
-    camera: PinholeCamera
-    camera_params: dict[str, float]
-    lighting: Lighting
-    distractors: tuple[Box, ...]
-    gripper_texture: str
-    table_texture: str
-    texture_seed: int
-    occluder: Occluder | None = None
-    family: str = "demo"
-    """Scene family (`RenderOptions.scene`); the fields below are the randomized family's."""
-    more_occluders: tuple[Occluder, ...] = ()
-    floor_texture: str | None = None
-    gripper_rgb: tuple[float, float, float] | None = None
-    """Paint of the "dark" / "light" gripper looks (None: the plugin's materials or texture)."""
-    draws: dict[str, Any] = field(default_factory=dict)
-    """What else was drawn or measured while drawing (face-on angle, re-draws), for the record."""
-
-    @property
-    def occluders(self) -> tuple[Occluder, ...]:
-        return ((self.occluder,) if self.occluder else ()) + self.more_occluders
-
-    def to_json(self) -> dict[str, Any]:
-        scene = self._demo_json()
-        if self.family != "demo":
-            scene.update(
-                family=self.family,
-                occluders=[asdict(o) for o in self.occluders],
-                floor_texture=self.floor_texture,
-                gripper_rgb=self.gripper_rgb,
-                **self.draws,
-            )
-        return scene
-
-    def _demo_json(self) -> dict[str, Any]:
-        return {
-            "task": asdict(self.task),
-            "camera": {
-                **self.camera_params,
-                "K": self.camera.K.tolist(),
-                "T_base_camera": self.camera.T_base_camera.tolist(),
-            },
-            "lighting": {  # (the demo's lighting has no extra lamps: its JSON is as before)
-                k: v for k, v in asdict(self.lighting).items() if k != "extra" or v
-            },
-            "distractors": [asdict(b) for b in self.distractors],
-            "gripper_texture": self.gripper_texture,
-            "table_texture": self.table_texture,
-            "texture_seed": self.texture_seed,
-            "occluder": asdict(self.occluder) if self.occluder else None,
-        }
-
-
-# ------------------------------------------------------------------------------ sampling
-def sample_lighting(rng: np.random.Generator) -> Lighting:
-    """Key light from a random azimuth at 40-80 deg elevation, random intensities and tint."""
-    az = rng.uniform(0, 2 * np.pi)
-    el = np.deg2rad(rng.uniform(40, 80))
-    to_light = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
-    level = rng.uniform(0.45, 0.85)
-    tint = 1.0 + rng.uniform(-0.08, 0.08, 3)
-    return Lighting(
-        key_dir=tuple(float(v) for v in -to_light),  # type: ignore[arg-type]
-        key_diffuse=tuple(float(v) for v in (level * tint).clip(0, 1)),  # type: ignore[arg-type]
-        fill_diffuse=float(rng.uniform(0.15, 0.4)),
-        ambient=float(rng.uniform(0.1, 0.25)),
-        headlight=float(rng.uniform(0.2, 0.45)),
-    )
-
-
-def sample_distractors(
-    rng: np.random.Generator, task: PickPlaceTask, count: tuple[int, int]
-) -> tuple[Box, ...]:
-    """`count` = (min, max) static boxes on the table, clear of the cube-to-target corridor.
-
-    Each box keeps 0.12 m + its half diagonal from the segment cube -> target, 0.35 m from the
-    robot base and does not overlap the others; boxes are at most 0.1 m tall.
-    """
-    n = int(rng.integers(count[0], count[1] + 1))
-    a = np.array(task.cube_xy)
-    b = np.array(task.target_xy)
-    cx, cy = TABLE_CENTER_XY
-    sx, sy = TABLE_SIZE_XY
-    boxes: list[Box] = []
-    placed: list[tuple[np.ndarray, float]] = []
-    for _ in range(200 * max(n, 1)):
-        if len(boxes) == n:
-            break
-        half = (rng.uniform(0.015, 0.05), rng.uniform(0.015, 0.05), rng.uniform(0.01, 0.05))
-        r = float(np.hypot(half[0], half[1]))
-        p = np.array(
-            [rng.uniform(cx - sx / 2 + r + 0.05, cx + sx / 2 - r - 0.05), rng.uniform(-0.5, 0.5)]
-        )
-        p[1] = np.clip(p[1], cy - sy / 2 + r, cy + sy / 2 - r)
-        s = np.clip(np.dot(p - a, b - a) / np.dot(b - a, b - a), 0.0, 1.0)
-        if np.linalg.norm(p - (a + s * (b - a))) < 0.12 + r or np.linalg.norm(p) < 0.35:
-            continue
-        if any(np.linalg.norm(p - q) < r + rq + 0.02 for q, rq in placed):
-            continue
-        colour = rgb_from_hsv(rng.uniform(0.1, 0.9), rng.uniform(0.2, 0.9), rng.uniform(0.2, 0.9))
-        placed.append((p, r))
-        boxes.append(
-            Box(
-                name=f"distractor{len(boxes)}",
-                half_size_m=tuple(float(h) for h in half),  # type: ignore[arg-type]
-                pos_m=(float(p[0]), float(p[1]), float(half[2])),
-                rgba=(float(colour[0]), float(colour[1]), float(colour[2]), 1.0),
-            )
-        )
-    return tuple(boxes)
-
-
-def sample_camera(
-    rng: np.random.Generator,
-    centre_m: np.ndarray,
-    width: int,
-    height: int,
-    elevation_deg: tuple[float, float] = (15.0, 60.0),
-) -> tuple[PinholeCamera, dict[str, float]]:
-    """A camera 0.7-1.4 m from `centre_m`, looking at it (+- 3 cm), fovy 40-65 deg.
-
-    Azimuth 0 is in front of the robot (camera on the +x side looking back at the base), within
-    +-75 deg (beyond, the arm's elbow comes between); elevation in `elevation_deg` above the
-    horizontal (the demo's 15-60 deg), so the camera stays above the table.
-    """
-    params = {
-        "distance_m": float(rng.uniform(0.7, 1.4)),
-        "azimuth_deg": float(rng.uniform(-75.0, 75.0)),
-        "elevation_deg": float(rng.uniform(*elevation_deg)),
-        "fovy_deg": float(rng.uniform(40.0, 65.0)),
-    }
-    az, el = np.deg2rad(params["azimuth_deg"]), np.deg2rad(params["elevation_deg"])
-    target = np.asarray(centre_m, float) + rng.normal(0.0, 0.03, 3)
-    eye = target + params["distance_m"] * np.array(
-        [np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)]
-    )
-    camera = PinholeCamera.look_at(width, height, params["fovy_deg"], eye, target)
-    return camera, params
-
-
-def sample_occluder(
-    rng: np.random.Generator,
-    camera: PinholeCamera,
-    point_m: np.ndarray,
-    radius_m: tuple[float, float] = (0.006, 0.015),
-) -> Occluder:
-    """A pole (radius in `radius_m`, 0.5 m long) across the line of sight to `point_m` (base).
-
-    Its centre lies 25-50 % of the way from the point to the camera; its axis is perpendicular
-    to that line of sight at a random angle in the image.
-    """
-    p = np.asarray(point_m, dtype=float)
-    eye = camera.T_base_camera[:3, 3]
-    centre = p + rng.uniform(0.25, 0.5) * (eye - p)
-    ray = (p - eye) / np.linalg.norm(p - eye)
-    x_cam, y_cam = camera.T_base_camera[:3, 0], camera.T_base_camera[:3, 1]
-    angle = rng.uniform(0, np.pi)
-    axis = np.cos(angle) * x_cam + np.sin(angle) * y_cam
-    axis -= np.dot(axis, ray) * ray
-    axis /= np.linalg.norm(axis)
-    half = 0.25
-    grey = rng.uniform(0.2, 0.8)
-    colour = (grey + rng.uniform(-0.15, 0.15, 3)).clip(0, 1)
-    return Occluder(
-        p0_m=tuple(float(v) for v in centre - half * axis),  # type: ignore[arg-type]
-        p1_m=tuple(float(v) for v in centre + half * axis),  # type: ignore[arg-type]
-        radius_m=float(rng.uniform(*radius_m)),
-        rgba=(float(colour[0]), float(colour[1]), float(colour[2]), 1.0),
-    )
-
-
-# ------------------------------------------------------------------------------ model
-def tool_root_body(model: mujoco.MjModel, embodiment: Embodiment, tool: str) -> int:
-    """The body below the last arm joint that carries `tool`: the tool's subtree starts there.
-
-    Found from the TCP site by walking up to the child of the last body with one of the arm's
-    joints (for the Panda: `panda_link8`, which holds the gripper mount, the TCP and the 2F-85).
-    """
-    arm = embodiment.arm_for(tool)
-    arm_bodies = {int(model.joint(j).bodyid[0]) for j in arm.joint_names}
-    body = int(model.site(arm.tcp_site).bodyid[0])
-    while body != 0 and int(model.body_parentid[body]) not in arm_bodies:
-        body = int(model.body_parentid[body])
-    if body == 0:
-        raise TcidmError(f"{embodiment.name}: the TCP site of tool {tool!r} is not on the arm")
-    return body
-
-
-def tool_geom_ids(model: mujoco.MjModel, embodiment: Embodiment, tool: str) -> np.ndarray:
-    """Ids of the geoms in the tool's subtree (what segmentation calls the tool)."""
-    root = tool_root_body(model, embodiment, tool)
-    in_tool = np.zeros(model.nbody, dtype=bool)
-    for b in range(model.nbody):
-        a = b
-        while a != 0 and a != root:
-            a = int(model.body_parentid[a])
-        in_tool[b] = a == root
-    return np.flatnonzero(in_tool[model.geom_bodyid])
 
 
 def build_spec(
@@ -330,10 +91,10 @@ def build_spec(
         _surface(spec, "table", variation.table_texture, rng, (1.0, 1.0))
         _surface(spec, "floor", variation.floor_texture or "plain", rng, (4.0, 4.0))
     if variation.gripper_texture == "textured":
-        _texture_tool(spec, embodiment, tool, blob_texture(rng))
+        texture_tool(spec, embodiment, tool, blob_texture(rng))
     elif variation.gripper_rgb is not None:
         matte = variation.gripper_texture == "dark"
-        _paint_tool(spec, embodiment, tool, variation.gripper_rgb, 0.1 if matte else 0.35)
+        paint_tool(spec, embodiment, tool, variation.gripper_rgb, 0.1 if matte else 0.35)
     occluders = variation.occluders if occluders is None else occluders
     for i, occ in enumerate(occluders):
         spec.worldbody.add_geom(
@@ -415,44 +176,3 @@ def _sky(spec: mujoco.MjSpec, lighting: Lighting) -> None:
         width=256,
         height=1536,
     )
-
-
-def _tool_geoms(spec: mujoco.MjSpec, embodiment: Embodiment, tool: str) -> list[Any]:
-    """The visible geoms (groups 0-2) of the tool's subtree in `spec`."""
-    model = compile_spec(spec, f"{embodiment.name}: the rendered scene")
-    root = model.body(tool_root_body(model, embodiment, tool)).name
-    geoms = spec.body(root).find_all(mujoco.mjtObj.mjOBJ_GEOM)
-    return [g for g in geoms if g.group < VISIBLE_GROUPS]
-
-
-def _paint_tool(
-    spec: mujoco.MjSpec,
-    embodiment: Embodiment,
-    tool: str,
-    rgb: tuple[float, float, float],
-    specular: float,
-) -> None:
-    """One untextured material of colour `rgb` on all the tool's visible geoms."""
-    spec.add_material(
-        name="render_tool_paint", rgba=[*rgb, 1.0], specular=specular, shininess=specular
-    )
-    for geom in _tool_geoms(spec, embodiment, tool):
-        geom.material = "render_tool_paint"
-        geom.rgba = [0.5, 0.5, 0.5, 1.0]  # MuJoCo's default: the material's colour applies
-
-
-def _texture_tool(
-    spec: mujoco.MjSpec, embodiment: Embodiment, tool: str, image: np.ndarray
-) -> None:
-    """Give the tool's visible geoms a random high-contrast texture.
-
-    A cube texture: every face of every part shows the whole pattern (about four blobs across),
-    so each part has both colours; a world-scaled 2D texture would show the same corner of the
-    pattern on all the small parts near their origins."""
-    geoms = _tool_geoms(spec, embodiment, tool)
-    material = add_texture_material(
-        spec, "render_tool_mat", image, kind=mujoco.mjtTexture.mjTEXTURE_CUBE, specular=0.2
-    )
-    for geom in geoms:
-        geom.material = material
-        geom.rgba = [0.5, 0.5, 0.5, 1.0]  # MuJoCo's default: the material's colour applies

@@ -14,7 +14,8 @@ import mujoco
 import numpy as np
 
 from tcidm_core.errors import TcidmError
-from tcidm_core.render.scene import CAMERA, VISIBLE_GROUPS
+from tcidm_core.render.scene import CAMERA
+from tcidm_core.render.tool import VISIBLE_GROUPS
 
 HIDDEN_GROUP = 5
 
