@@ -5,10 +5,11 @@ Two tasks, each a scripted human motion (palm-centre TCP keyframes, finger closu
     the robot's ball must move;
   * `cloth`: lower the palm onto a cloth (MuJoCo flex) lying on the table, close the fingers,
     pull back; the robot's cloth must be displaced.
-`render_hand_bundle` writes a plan bundle (video.mp4, depth0.npy, meta.json with
-`"embodiment": "human_hand"`, ground_truth.npz); `perception.hand_pipeline.perceive_hand`
-recovers the wrist TCP trajectory and keypoints (MediaPipe when installed, else the bundle's
-ground truth, reported as such); `run_hand_task` retargets and executes in MuJoCo.
+`render_hand_bundle` writes a plan bundle (`tcidm_core.bundle_writer`: video.mp4, frames/*.png,
+depth0.npy, meta.json with `"embodiment": "human_hand"`; and ground_truth.npz);
+`perception.hand_pipeline.perceive_hand` recovers the wrist TCP trajectory and keypoints
+(MediaPipe when installed, else the bundle's ground truth, reported as such); `run_hand_task`
+retargets and executes in MuJoCo.
 """
 
 from __future__ import annotations
@@ -18,10 +19,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import cv2
 import mujoco
 import numpy as np
 
+from tcidm_core.bundle_writer import BundleMeta, BundleWriter
 from tcidm_core.camera import PinholeCamera
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.errors import ConfigError
@@ -181,16 +182,12 @@ def render_hand_bundle(task_name: str, out: Path, width: int = 320, height: int 
     renderer = mujoco.Renderer(model, height, width)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    writer = cv2.VideoWriter(
-        str(out / "video.mp4"), cv2.VideoWriter.fourcc(*"mp4v"), FPS, (width, height)
-    )
+    writer = BundleWriter(out, FPS, camera, png_frames=True, json_indent=1)
     poses = human.poses_from_closure(
         np.repeat(sample_keyframes(task.keyframes, FPS)[2][:, None], 5, axis=1) * [0.8, 1, 1, 1, 1],
         HAND_LENGTH_M,
         abduction=0.1,
     )
-    frames_dir = out / "frames"
-    frames_dir.mkdir(exist_ok=True)
     sites = keypoint_sites(model)
     hand_joints = [j for j in range(model.njnt) if not _is_object_joint(model.joint(j).name)]
     hand_dofs = np.array([model.jnt_dofadr[j] for j in hand_joints], dtype=int)
@@ -198,6 +195,7 @@ def render_hand_bundle(task_name: str, out: Path, width: int = 320, height: int 
     T_w = T_tcp @ T_tcp_wrist
     n_sub = int(round(1.0 / FPS / model.opt.timestep))
     kp_base = np.empty_like(kp)
+    depth0 = np.zeros((height, width), np.float32)  # frame 0's, rendered in the loop
     for k in range(times.shape[0]):
         quat = np.zeros(4)
         mujoco.mju_mat2Quat(quat, np.ascontiguousarray(T_w[k, :3, :3]).reshape(-1))
@@ -215,26 +213,20 @@ def render_hand_bundle(task_name: str, out: Path, width: int = 320, height: int 
         mujoco.mj_forward(model, data)
         kp_base[k] = data.site_xpos[sites]
         renderer.update_scene(data, camera=PLAN_CAMERA)
-        bgr = cv2.cvtColor(renderer.render(), cv2.COLOR_RGB2BGR)
-        writer.write(bgr)
-        cv2.imwrite(str(frames_dir / f"{k:06d}.png"), bgr)
+        writer.add_frame(renderer.render())
         if k == 0:
             renderer.enable_depth_rendering()
             renderer.update_scene(data, camera=PLAN_CAMERA)
-            np.save(out / "depth0.npy", renderer.render().astype(np.float32))
+            depth0 = renderer.render().astype(np.float32)
             renderer.disable_depth_rendering()
-    writer.release()
     renderer.close()
-    meta = {
-        "instruction": task.instruction,
-        "fps": FPS,
-        "camera": {"width": width, "height": height, "K": camera.K.tolist(),
-                   "T_base_camera": camera.T_base_camera.tolist()},
-        "embodiment": "human_hand",
-        "handedness": "right",
-        "effector0": {"hand": {"type": "hand"}},
-    }  # fmt: skip
-    (out / "meta.json").write_text(json.dumps(meta, indent=1) + "\n")
+    meta = BundleMeta(
+        instruction=task.instruction,
+        embodiment="human_hand",
+        handedness="right",
+        effector0={"hand": {"type": "hand"}},
+    )
+    writer.finish(depth0, meta)
     np.savez_compressed(
         out / "ground_truth.npz",
         times=times,

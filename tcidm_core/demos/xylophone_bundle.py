@@ -6,19 +6,19 @@ RGB into `video.mp4`, frame 0's z-depth into `depth0.npy`, and (with `relative_d
 relative depth per frame (`RelativeDepth`, the stand-in for a video-depth model). `meta.json`
 holds q0 and the frame-0 TCP pose of every tool (keyed by tool name); `ground_truth.npz` the
 rendered TCP poses (for measuring perception only). Reuses the pick-and-place bundle's parts:
-`open_renderer`, `scene_option`, `tool_mask`, `RelativeDepth`, `staged_output`.
+`open_renderer`, `scene_option`, `tool_mask`, `RelativeDepth`, `staged_output`, and the bundle
+writer (`tcidm_core.bundle_writer`).
 """
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
 import mujoco
 import numpy as np
 
+from tcidm_core.bundle_writer import BundleMeta, BundleWriter
 from tcidm_core.camera import PinholeCamera
 from tcidm_core.demos.xylophone import Performance, play, xylophone_scene
 from tcidm_core.embodiment import Embodiment
@@ -59,11 +59,15 @@ class _Recorder:
     """Replay observer: renders the bundle camera and records TCP poses and q per waypoint."""
 
     def __init__(
-        self, embodiment: Embodiment, plan: JointPlan, options: XyloRenderOptions, stage: Path
+        self,
+        embodiment: Embodiment,
+        plan: JointPlan,
+        options: XyloRenderOptions,
+        stage: Path,
+        camera: PinholeCamera,
     ) -> None:
         self.embodiment = embodiment
         self.options = options
-        self.stage = stage
         n = plan.n_waypoints
         self.tools = list(embodiment.config.tools)
         self.T = {t: np.zeros((n, 4, 4)) for t in self.tools}
@@ -78,12 +82,9 @@ class _Recorder:
             if options.relative_depth
             else None
         )
-        if self.relative is not None:
-            (stage / "depth").mkdir()
         self.depth0: np.ndarray | None = None
         self.renderer: mujoco.Renderer | None = None
-        self.writer: cv2.VideoWriter | None = None
-        self.frames = 0
+        self.writer = BundleWriter(stage, self.fps, camera)
 
     def _open(self, model: mujoco.MjModel) -> None:
         opt = self.options
@@ -94,17 +95,11 @@ class _Recorder:
             [tool_geom_ids(model, self.embodiment, t) for t in self.tools]
         )
         self.qadr = np.array([model.joint(j).qposadr[0] for j in self.joint_names])
-        path = self.stage / "video.mp4"
-        self.writer = cv2.VideoWriter(
-            str(path), cv2.VideoWriter.fourcc(*"mp4v"), self.fps, (opt.width, opt.height)
-        )
-        if not self.writer.isOpened():
-            raise TcidmError(f"cannot open video file {path} for writing (OpenCV mp4v)")
 
     def __call__(self, model: mujoco.MjModel, data: mujoco.MjData, k: int) -> None:
         if self.renderer is None:
             self._open(model)
-        assert self.renderer is not None and self.writer is not None
+        assert self.renderer is not None
         mujoco.mj_kinematics(model, data)
         mujoco.mj_camlight(model, data)
         for tool, sid in self.sites.items():
@@ -114,7 +109,7 @@ class _Recorder:
         self.q[k] = data.qpos[self.qadr]
         r = self.renderer
         r.update_scene(data, camera=CAMERA, scene_option=self.option)
-        self.writer.write(cv2.cvtColor(r.render(), cv2.COLOR_RGB2BGR))
+        rgb = r.render()
         r.enable_depth_rendering()
         depth = r.render().copy()
         r.disable_depth_rendering()
@@ -126,13 +121,11 @@ class _Recorder:
             r.disable_segmentation_rendering()
             if px < MIN_TOOL_PX_FRAME0:
                 raise TcidmError(f"render: the mallets cover only {px} pixels of frame 0")
-        if self.relative is not None:
-            np.save(self.stage / "depth" / f"{k:06d}.npy", self.relative.frame(k, depth))
-        self.frames += 1
+        relative = self.relative.frame(k, depth) if self.relative is not None else None
+        self.writer.add_frame(rgb, relative)
 
     def close(self) -> None:
-        if self.writer is not None:
-            self.writer.release()
+        self.writer.close()
         if self.renderer is not None:
             self.renderer.close()
 
@@ -152,7 +145,7 @@ def render_xylophone_bundle(
     camera = camera or default_camera(options.width, options.height, xylo)
     out_dir = Path(out_dir)
     with staged_output(out_dir) as stage:
-        recorder = _Recorder(embodiment, expert, options, stage)
+        recorder = _Recorder(embodiment, expert, options, stage, camera)
         spec = xylophone_scene(embodiment, xylo)
         spec.visual.quality.shadowsize = 1024 if options.height <= 300 else 2048
         camera.add_to_spec(spec, CAMERA)
@@ -160,25 +153,18 @@ def render_xylophone_bundle(
             performance = play(embodiment, xylo, expert, observers=[recorder], spec=spec)
         finally:
             recorder.close()
-        if recorder.depth0 is None or recorder.frames != expert.n_waypoints:
-            raise TcidmError(f"render: recorded {recorder.frames} of {expert.n_waypoints} frames")
-        np.save(stage / "depth0.npy", recorder.depth0)
-        meta = {
-            "instruction": instruction,
-            "fps": recorder.fps,
-            "camera": {
-                "width": camera.width,
-                "height": camera.height,
-                "K": camera.K.tolist(),
-                "T_base_camera": camera.T_base_camera.tolist(),
-            },
-            "embodiment": embodiment.name,
-            "joint_names": list(expert.joint_names),
-            "q0": [float(v) for v in recorder.q[0]],
-            "T_base_tcp0": {t: T[0].tolist() for t, T in recorder.T.items()},
-            "effector0": {t: {} for t in recorder.tools},
-        }
-        (stage / "meta.json").write_text(json.dumps(meta, indent=2) + "\n")
+        frames = recorder.writer.frames
+        if recorder.depth0 is None or frames != expert.n_waypoints:
+            raise TcidmError(f"render: recorded {frames} of {expert.n_waypoints} frames")
+        meta = BundleMeta(
+            instruction=instruction,
+            embodiment=embodiment.name,
+            joint_names=expert.joint_names,
+            q0=recorder.q[0],
+            T_base_tcp0={t: T[0] for t, T in recorder.T.items()},
+            effector0={t: {} for t in recorder.tools},
+        )
+        recorder.writer.finish(recorder.depth0, meta)
         gt = {f"T_base_tcp/{t}": T for t, T in recorder.T.items()}
         np.savez(stage / "ground_truth.npz", **gt)  # type: ignore[arg-type]
     return out_dir, performance

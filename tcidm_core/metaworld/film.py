@@ -2,7 +2,7 @@
 
 The video runs at 80 / `every` fps (a frame every `every` control steps, 26.7 fps for 3), from
 the reset to `tail_steps` control steps after the first success (or the episode's end). The
-bundle follows the README's contract: `video.mp4`, `depth0.npy` (z-depth, m), with
+bundle (`tcidm_core.bundle_writer`) follows the README's contract: `video.mp4`, `depth0.npy` (z-depth, m), with
 `depth="rel"` also `depth/*.npy` (relative depth, `RelativeDepth`), and `meta.json` (camera K and
 `T_base_camera`, `q0`, `joint_names`, `T_base_tcp0`, `effector0`); what really happened goes to
 `ground_truth.npz` (`GroundTruth`, never read by perception) with the Meta-World facts in its
@@ -12,16 +12,15 @@ bundle follows the README's contract: `video.mp4`, `depth0.npy` (z-depth, m), wi
 from __future__ import annotations
 
 import dataclasses
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
 import mujoco
 import numpy as np
 
+from tcidm_core.bundle_writer import BundleMeta, write_bundle
 from tcidm_core.embodiment import Embodiment
-from tcidm_core.errors import ConfigError, TcidmError
+from tcidm_core.errors import ConfigError
 from tcidm_core.metaworld.env import (
     CONTROL_HZ,
     FAR_M,
@@ -167,28 +166,18 @@ def film_expert(
         if cam is None:
             truth.save(stage / GT_FILENAME)
             return run
-        meta = {
-            "instruction": f"Meta-World {task} (seed {seed})",
-            "fps": CONTROL_HZ / options.every,
-            "camera": {
-                "width": cam.camera.width,
-                "height": cam.camera.height,
-                "K": cam.camera.K.tolist(),
-                "T_base_camera": cam.camera.T_base_camera.tolist(),
-            },
-            "embodiment": embodiment.name,
-            "joint_names": list(embodiment.joint_names),
-            "q0": truth.q[0].tolist(),
-            "T_base_tcp0": truth.T_base_tcp[0].tolist(),
-            "effector0": {"aperture": float(truth.aperture[0])},
-        }
-        _write_video(stage / "video.mp4", frames, CONTROL_HZ / options.every)
-        np.save(stage / "depth0.npy", depths[0])
-        if rel is not None:
-            (stage / "depth").mkdir()
-            for k, depth in enumerate(depths):
-                np.save(stage / "depth" / f"{k:06d}.npy", rel.frame(k, depth))
-        (stage / "meta.json").write_text(json.dumps(meta, indent=2) + "\n")
+        meta = BundleMeta(
+            instruction=f"Meta-World {task} (seed {seed})",
+            embodiment=embodiment.name,
+            joint_names=embodiment.joint_names,
+            q0=truth.q[0],
+            T_base_tcp0=truth.T_base_tcp[0],
+            effector0={"aperture": float(truth.aperture[0])},
+        )
+        relative = None if rel is None else (rel.frame(k, d) for k, d in enumerate(depths))
+        write_bundle(
+            stage, CONTROL_HZ / options.every, cam.camera, frames, depths[0], meta, relative
+        )
         truth.save(stage / GT_FILENAME)
     return run
 
@@ -201,15 +190,3 @@ def _relative(options: FilmOptions, n: int, seed: int) -> RelativeDepth | None:
     return RelativeDepth.sample(
         rng, n, options.flicker, options.drift, options.blur_px, options.noise, FAR_M
     )
-
-
-def _write_video(path: Path, frames: list[np.ndarray], fps: float) -> None:
-    height, width = frames[0].shape[:2]
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter.fourcc(*"mp4v"), fps, (width, height))
-    if not writer.isOpened():
-        raise TcidmError(f"cannot open video file {path} for writing (OpenCV mp4v)")
-    try:
-        for rgb in frames:
-            writer.write(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
-    finally:
-        writer.release()

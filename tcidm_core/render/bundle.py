@@ -6,7 +6,7 @@ grasped) in a scene drawn from the seed (`layout.plan_scene`). At every frame of
 camera `render` (a `PinholeCamera` added with `add_to_spec`, so meta.json's K and T_base_camera
 are exact) renders RGB, z-depth and segmentation.
 
-Bundle folder:
+Bundle folder (written by `tcidm_core.bundle_writer`):
 - `video.mp4` RGB, mp4v, fps of the plan;
 - `depth0.npy` float32 H x W metric z-depth of frame 0 (m), 0 = invalid (beyond `far_m`);
 - `depth/000000.npy ...` (with `relative_depth`) relative depth per frame (`relative_depth.py`),
@@ -20,16 +20,14 @@ Bundle folder:
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
-from typing import Any
 
-import cv2
 import mujoco
 import numpy as np
 from tqdm import tqdm
 
+from tcidm_core.bundle_writer import BundleMeta, BundleWriter, per_tool
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.errors import TcidmError
 from tcidm_core.outdir import staged_output
@@ -62,7 +60,6 @@ class _FrameRecorder:
         self.embodiment = embodiment
         self.layout = layout
         self.options = options
-        self.stage = stage
         motion = layout.motion
         self.index = {int(k): i for i, k in enumerate(motion.frames)}
         n = motion.frames.size
@@ -77,10 +74,8 @@ class _FrameRecorder:
             if options.relative_depth
             else None
         )
-        if self.relative is not None:
-            (stage / "depth").mkdir()
         self.renderer: mujoco.Renderer | None = None
-        self.writer: cv2.VideoWriter | None = None
+        self.writer = BundleWriter(stage, layout.motion.fps, layout.variation.camera)
         self.bar = tqdm(total=n, unit="frame", desc="render", file=sys.stderr, disable=not progress)
 
     def _open(self, model: mujoco.MjModel) -> None:
@@ -92,13 +87,6 @@ class _FrameRecorder:
         self.qadr = np.array(
             [model.joint(j).qposadr[0] for j in self.layout.motion.joint_plan.joint_names]
         )
-        path = self.stage / "video.mp4"
-        fourcc = cv2.VideoWriter.fourcc(*"mp4v")
-        self.writer = cv2.VideoWriter(
-            str(path), fourcc, self.layout.motion.fps, (opt.width, opt.height)
-        )
-        if not self.writer.isOpened():
-            raise TcidmError(f"cannot open video file {path} for writing (OpenCV mp4v)")
 
     def __call__(self, model: mujoco.MjModel, data: mujoco.MjData, k: int) -> None:
         i = self.index.get(k)
@@ -106,7 +94,7 @@ class _FrameRecorder:
             return
         if self.renderer is None:
             self._open(model)
-        assert self.renderer is not None and self.writer is not None
+        assert self.renderer is not None
         # Refresh the derived quantities so image, TCP pose and joint state are one instant.
         mujoco.mj_kinematics(model, data)
         mujoco.mj_comPos(model, data)
@@ -126,7 +114,6 @@ class _FrameRecorder:
         r = self.renderer  # one scene, rendered as RGB, z-depth (m) and segmentation
         r.update_scene(data, camera=CAMERA, scene_option=self.scene_option)
         rgb = r.render()
-        self.writer.write(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
         r.enable_depth_rendering()
         depth = r.render().copy()
         r.disable_depth_rendering()
@@ -135,8 +122,8 @@ class _FrameRecorder:
             self.depth0 = depth.astype(np.float32)
         if self.options.gt_depth:
             self.depths.append(depth.astype(np.float32))
-        if self.relative is not None:
-            np.save(self.stage / "depth" / f"{i:06d}.npy", self.relative.frame(i, depth))
+        relative = self.relative.frame(i, depth) if self.relative is not None else None
+        self.writer.add_frame(rgb, relative)
         if self.options.gt_masks or i == 0:
             r.enable_segmentation_rendering()
             mask = tool_mask(r.render(), self.tool_geoms)
@@ -152,8 +139,7 @@ class _FrameRecorder:
 
     def close(self) -> None:
         self.bar.close()
-        if self.writer is not None:
-            self.writer.release()
+        self.writer.close()
         if self.renderer is not None:
             self.renderer.close()
 
@@ -178,14 +164,18 @@ def render_bundle(
         n = motion.frames.size
         if recorder.depth0 is None or len(recorder.masks) not in (0, n):
             raise TcidmError(f"render: the replay reached {len(recorder.masks)} of {n} frames")
-        _check_video(stage / "video.mp4", n, options.width, options.height)
-        np.save(stage / "depth0.npy", recorder.depth0)
         stroke = embodiment.gripper_stroke_m(motion.tool) or 1.0
         aperture = np.clip(recorder.aperture_m / stroke, 0.0, 1.0)
-        meta = _meta(embodiment, layout, recorder.q[0], {motion.tool: recorder.T[0]}, aperture[0])
-        if recorder.relative is not None:
-            meta["relative_kind"] = recorder.relative.kind
-        (stage / "meta.json").write_text(json.dumps(meta, indent=2) + "\n")
+        meta = BundleMeta(
+            instruction=motion.instruction,
+            embodiment=embodiment.name,
+            joint_names=motion.joint_plan.joint_names,
+            q0=recorder.q[0],
+            T_base_tcp0=per_tool({motion.tool: recorder.T[0]}),
+            effector0=per_tool({motion.tool: {"aperture": float(aperture[0])}}),
+            relative_kind=recorder.relative.kind if recorder.relative is not None else None,
+        )
+        recorder.writer.finish(recorder.depth0, meta)
         plan_times = motion.joint_plan.times[motion.frames] - motion.joint_plan.times[0]
         scene = variation.to_json()
         scene["visibility_check"] = {
@@ -210,47 +200,3 @@ def render_bundle(
             rel_shift=recorder.relative.shift if recorder.relative else None,
         ).save(stage / GT_FILENAME)
     return out_dir
-
-
-def _meta(
-    embodiment: Embodiment,
-    layout: Layout,
-    q0: np.ndarray,
-    T_base_tcp0: dict[str, np.ndarray],
-    aperture0: float,
-) -> dict[str, Any]:
-    camera = layout.variation.camera
-    single = len(T_base_tcp0) == 1
-    tcp0 = {tool: T.tolist() for tool, T in T_base_tcp0.items()}
-    effector0 = {tool: {"aperture": float(aperture0)} for tool in T_base_tcp0}
-    return {
-        "instruction": layout.motion.instruction,
-        "fps": layout.motion.fps,
-        "camera": {
-            "width": camera.width,
-            "height": camera.height,
-            "K": camera.K.tolist(),
-            "T_base_camera": camera.T_base_camera.tolist(),
-        },
-        "embodiment": embodiment.name,
-        "joint_names": list(layout.motion.joint_plan.joint_names),
-        "q0": [float(v) for v in q0],
-        "T_base_tcp0": next(iter(tcp0.values())) if single else tcp0,
-        "effector0": next(iter(effector0.values())) if single else effector0,
-    }
-
-
-def _check_video(path: Path, n_frames: int, width: int, height: int) -> None:
-    """The MP4 must read back with OpenCV: `n_frames` frames of width x height."""
-    cap = cv2.VideoCapture(str(path))
-    try:
-        count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
-        size = (int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT)))
-        ok = cap.isOpened()
-    finally:
-        cap.release()
-    if not ok or count != n_frames or size != (width, height):
-        raise TcidmError(
-            f"{path.name} reads back as {count} frames of {size[0]}x{size[1]}; expected "
-            f"{n_frames} frames of {width}x{height}"
-        )
