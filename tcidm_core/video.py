@@ -2,10 +2,11 @@
 
 OpenCV's `VideoWriter` on a pip wheel writes MPEG-4 part 2 (`mp4v`), which browsers do not play;
 every result video (`overlay.mp4`, `execution.mp4`, `side_by_side.mp4`, replays) goes through
-`Mp4Writer` instead. The plan bundles that `tcidm render` and the Meta-World filming write as a
-world model's stand-in are still `mp4v`: their pixels are perception's input, and every measured
-figure so far was made on them. Frames are 8-bit RGB or BGR (H, W, 3)
-of one size; an odd width or height is padded by one black pixel (4:2:0 needs even sizes).
+`Mp4Writer` instead. The plan bundles written as a world model's stand-in (`tcidm render`, the
+xylophone, hand-task and Meta-World bundles, all through `tcidm_core.bundle_writer`) are still
+`mp4v`: their pixels are perception's input, and every measured figure so far was made on them.
+Frames are 8-bit RGB or BGR (H, W, 3) of one size; an odd width or height is padded by one black
+pixel (4:2:0 needs even sizes).
 """
 
 from __future__ import annotations

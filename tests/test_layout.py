@@ -91,3 +91,18 @@ def test_every_package_is_listed_for_the_wheel() -> None:
         for init in root.rglob("__init__.py")
     }
     assert sorted(found - listed) == [] and sorted(listed - found) == []
+
+
+MAX_LINES = 400
+LONGER = {
+    "tcidm_core.perception.bundle",
+    "tcidm_core.perception.pipeline",
+    "tcidm_core.perception.solve.arm_silhouette",
+    "tcidm_core.perception.tracking.tracker",
+}
+"""Modules still over `MAX_LINES` (issue 20, item 6: to be split); no other may grow past it."""
+
+
+def test_no_module_is_longer_than_400_lines_but_the_listed_ones() -> None:
+    lines = {name: len(path.read_text().splitlines()) for name, path in _modules().items()}
+    assert sorted(n for n, k in lines.items() if k > MAX_LINES and n not in LONGER) == []
