@@ -2,14 +2,19 @@
 
 An episode is a scripted pick-and-place on the embodiment (IK + MuJoCo physics, no video) with the
 cube and target drawn from the episode's seed: CPU-bound, deterministic, independent. All modes
-run the same episodes; the bench checks that their results are identical.
+run the same episodes; the bench checks that their results are identical. A plain process pool
+(`concurrent.futures`, no Ray) runs them with 1 and 2 processes too: its speed-up is what the
+machine itself gives two CPU-bound processes (shared caches, memory bandwidth, a virtual
+machine's CPUs), the ceiling for Ray's.
 """
 
 from __future__ import annotations
 
 import functools
+import multiprocessing
 import os
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
@@ -74,6 +79,17 @@ def _timed(specs: list[EpisodeSpec], **kwargs: Any) -> tuple[float, list[TaskRes
     return time.perf_counter() - start, results
 
 
+def _pool_timed(specs: list[EpisodeSpec], processes: int) -> tuple[float, list[dict[str, Any]]]:
+    """Wall seconds and results of `specs` in a fresh pool of `processes` spawned processes,
+    each warmed up (imports, robot build) before the clock starts."""
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=processes, mp_context=context) as pool:
+        list(pool.map(pick_place_episode, specs[:processes]))
+        start = time.perf_counter()
+        values = list(pool.map(pick_place_episode, specs))
+        return time.perf_counter() - start, values
+
+
 def run(
     embodiment: str,
     episodes: int,
@@ -102,8 +118,20 @@ def run(
         for _ in range(repeats):
             for workers, mode in ((1, "ray, 1 worker"), (2, "ray, 2 workers")):
                 runs[mode].append(_timed(specs, workers=workers, progress=mode))
+    pools: dict[str, list[tuple[float, list[dict[str, Any]]]]] = {
+        "process pool, 1 process": [],
+        "process pool, 2 processes": [],
+    }
+    for _ in range(repeats):
+        for processes, mode in ((1, "process pool, 1 process"), (2, "process pool, 2 processes")):
+            pools[mode].append(_pool_timed(specs, processes))
     reference = _outcomes(runs["in-process (serial)"][0][1])
     same = all(_outcomes(results) == reference for r in runs.values() for _, results in r)
+    same = same and all(
+        [{k: v for k, v in value.items() if k != "cpu_s"} for value in values] == reference
+        for timed in pools.values()
+        for _, values in timed
+    )
     one_worker_s = min(wall_s for wall_s, _ in runs["ray, 1 worker"])
     lines = [
         f"Parallel episodes: {episodes} scripted pick-and-place episodes on {embodiment} "
@@ -125,9 +153,23 @@ def run(
             f"{one_worker_s / wall_s:.2f}x | {cpu_s / wall_s:.2f} | "
             f"{', '.join(f'{w:.1f}' for w, _ in timed)} |"
         )
+    for mode, pool_timed in pools.items():
+        wall_s, values = min(pool_timed, key=lambda run: run[0])
+        cpu_s = sum(float(v["cpu_s"]) for v in values)
+        lines.append(
+            f"| {mode} | {wall_s:.1f} | {episodes / wall_s * 60:.1f} | "
+            f"{one_worker_s / wall_s:.2f}x | {cpu_s / wall_s:.2f} | "
+            f"{', '.join(f'{w:.1f}' for w, _ in pool_timed)} |"
+        )
+    ray_gain = one_worker_s / min(w for w, _ in runs["ray, 2 workers"])
+    pool_gain = min(w for w, _ in pools["process pool, 1 process"]) / min(
+        w for w, _ in pools["process pool, 2 processes"]
+    )
     successes = sum(bool(v["success"]) for v in reference)
     lines += [
         "",
+        f"2 vs 1: Ray {ray_gain:.2f}x, the plain process pool {pool_gain:.2f}x (the machine's own "
+        f"ceiling for two CPU-bound processes): Ray reaches {ray_gain / pool_gain:.0%} of it",
         "cores used: the episodes' CPU seconds over the wall seconds (2 = both cores busy)",
         f"task success {successes}/{episodes}; results identical in every run: "
         f"{'yes' if same else 'NO'}",
