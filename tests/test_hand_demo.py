@@ -67,6 +67,10 @@ def test_rendered_hand_is_skin_segmented_and_tcidm_run_retargets_it(
     rgb = cv2.cvtColor(cv2.imread(str(bundle / "frames" / "000000.png")), cv2.COLOR_BGR2RGB)
     mask = skin_mask(rgb)
     assert 0.005 < (mask > 0).mean() < 0.3  # the hand, not the table
+    # The contract's depth0: metres where the camera hits the scene, 0 where it hits nothing.
+    depth0 = np.load(bundle / "depth0.npy")
+    assert 0.1 < (depth0 == 0).mean() < 0.6 and 0.2 < depth0[depth0 > 0].min() < 1.0
+    assert depth0.max() < 10.0
     # `tcidm run` recognises a human-hand bundle (keypoints from its ground truth here).
     from tcidm_core.cli import main
     from tcidm_core.tool_plan import ToolPlan

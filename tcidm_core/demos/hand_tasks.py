@@ -219,6 +219,9 @@ def render_hand_bundle(task_name: str, out: Path, width: int = 320, height: int 
             renderer.update_scene(data, camera=PLAN_CAMERA)
             depth0 = renderer.render().astype(np.float32)
             renderer.disable_depth_rendering()
+            # The contract's 0 = invalid: nothing was hit where the depth is at the far plane.
+            far_m = model.vis.map.zfar * model.stat.extent
+            depth0[depth0 >= 0.999 * far_m] = 0.0
     renderer.close()
     meta = BundleMeta(
         instruction=task.instruction,
