@@ -18,6 +18,7 @@ from typing import Literal
 import mujoco
 import numpy as np
 
+from tcidm_core.arm_model import attach_effector, set_home
 from tcidm_core.config import EmbodimentConfig
 from tcidm_core.embodiment import Arm, Embodiment
 from tcidm_core.errors import ConfigError
@@ -162,32 +163,20 @@ class DexHandEmbodiment(Embodiment):
             quat = np.zeros(4)
             mujoco.mju_mat2Quat(quat, T[:3, :3].reshape(-1))
             wrist = spec.worldbody.add_body(name="wrist", mocap=True, pos=T[:3, 3], quat=quat)
-            site = wrist.add_site(name="wrist_mount")
-            spec.attach(hand, site=site, prefix=HAND_PREFIX)
+            attach_effector(spec, hand, wrist.add_site(name="wrist_mount"), HAND_PREFIX)
             arm_q = np.zeros(0)
         else:
             from tcidm_plugins.franka_2f85.robot import HOME_Q, panda_arm_spec
 
             spec = panda_arm_spec(self._panda_urdf(), self.name)
-            spec.delete(spec.key("home"))
-            spec.attach(hand, site=spec.site("gripper_mount"), prefix=HAND_PREFIX)
+            attach_effector(spec, hand, spec.site("gripper_mount"), HAND_PREFIX)
             arm_q = HOME_Q
-        for key in list(spec.keys):
-            spec.delete(key)
-        for body in spec.bodies:
-            body.gravcomp = 1.0
-        model = spec.compile()
-        qpos = model.qpos0.copy()
-        ctrl = np.zeros(model.nu)
-        for name, q in zip(self.joint_names, arm_q):
-            qpos[model.joint(name).qposadr[0]] = q
-            ctrl[model.actuator(name).id] = q
         q_open = self.hand.qpos_from_ctrl(self.hand.ctrl_range[:, 0])
-        for j, name in enumerate(self.hand.joint_names):
-            qpos[model.joint(HAND_PREFIX + name).qposadr[0]] = q_open[j]
-        for i, name in enumerate(self.hand_actuators):
-            ctrl[model.actuator(name).id] = self.hand.ctrl_range[i, 0]
-        spec.add_key(name="home", qpos=qpos, ctrl=ctrl)
+        qpos = dict(zip(self.joint_names, arm_q))
+        qpos.update({HAND_PREFIX + n: q_open[j] for j, n in enumerate(self.hand.joint_names)})
+        ctrl = dict(zip(self.joint_names, arm_q))
+        ctrl.update({n: self.hand.ctrl_range[i, 0] for i, n in enumerate(self.hand_actuators)})
+        set_home(spec, qpos, ctrl)
         return spec
 
     # ---------------------------------------------------------------- hand commands

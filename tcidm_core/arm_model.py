@@ -2,12 +2,15 @@
 
 `add_position_servos` makes such a spec a position-controlled arm the way robot controllers run
 one: gravity compensated, one position servo per joint (actuator named like the joint), and the
-keyframe `home` (docs/design.md §7).
+keyframe `home` (docs/design.md §7). `attach_effector` mounts a gripper or hand MJCF on such an
+arm and `set_home` rebuilds `home` for the whole robot: the recipe every plugin with an effector
+otherwise writes (the arm's keyframe knows nothing of the effector's joints, nor the effector's of
+the arm's).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import mujoco
 import numpy as np
@@ -58,3 +61,41 @@ def add_position_servos(
         act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
         act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
     spec.add_key(name="home", qpos=home_q, ctrl=home_q)
+
+
+def attach_effector(
+    spec: mujoco.MjSpec, effector: mujoco.MjSpec, site: mujoco.MjsSite, prefix: str
+) -> None:
+    """Attach `effector` (a gripper or hand MjSpec) at `site` of `spec`, its names prefixed
+    with `prefix` (e.g. ``"gripper/"``). Every keyframe is dropped (add `home` again with
+    `set_home`) and every body, the effector's too, is gravity compensated."""
+    for key in list(spec.keys):
+        spec.delete(key)
+    spec.attach(effector, site=site, prefix=prefix)
+    for key in list(spec.keys):  # the effector's own keyframes know nothing of the arm
+        spec.delete(key)
+    for body in spec.bodies:
+        body.gravcomp = 1.0
+
+
+def set_home(
+    spec: mujoco.MjSpec, qpos: Mapping[str, float], ctrl: Mapping[str, float]
+) -> mujoco.MjModel:
+    """Add the keyframe `home` to `spec`: each named joint's position (rad or m), the others at
+    the model's `qpos0`; each named actuator's control, the others 0. Returns the model compiled
+    before the keyframe was added."""
+    model = spec.compile()
+    joints = [model.joint(j).name for j in range(model.njnt)]
+    actuators = [model.actuator(a).name for a in range(model.nu)]
+    for what, names, valid in (("joint", qpos, joints), ("actuator", ctrl, actuators)):
+        unknown = sorted(set(names) - set(valid))
+        if unknown:
+            raise JointMismatchError(f"set_home: unknown {what}(s) {unknown}; valid: {valid}")
+    q = model.qpos0.copy()
+    u = np.zeros(model.nu)
+    for name, value in qpos.items():
+        q[model.joint(name).qposadr[0]] = value
+    for name, value in ctrl.items():
+        u[model.actuator(name).id] = value
+    spec.add_key(name="home", qpos=q, ctrl=u)
+    return model

@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 import yourdfpy
 
-from tcidm_core.arm_model import add_position_servos
+from tcidm_core.arm_model import add_position_servos, attach_effector, set_home
 from tcidm_core.effector import binary_grip
 from tcidm_core.embodiment import Arm, Embodiment
 from tcidm_core.errors import ConfigError
@@ -105,23 +105,11 @@ class FrankaRobotiq(Embodiment):
 
     def robot_spec(self) -> mujoco.MjSpec:
         spec = self._arm_spec()
-        spec.delete(spec.key("home"))
         hand = mujoco.MjSpec.from_file(str(gripper.MJCF_PATH))
-        spec.attach(hand, site=spec.site("gripper_mount"), prefix=GRIPPER_PREFIX)
-        for key in list(spec.keys):  # the gripper's own keyframe knows nothing of the arm
-            spec.delete(key)
-        for body in spec.bodies:
-            body.gravcomp = 1.0
-        model = spec.compile()
-        qpos = model.qpos0.copy()
-        ctrl = np.zeros(model.nu)
-        for i, name in enumerate(JOINTS):
-            qpos[model.joint(name).qposadr[0]] = HOME_Q[i]
-            ctrl[model.actuator(name).id] = HOME_Q[i]
-        ctrl[model.actuator(GRIPPER_PREFIX + gripper.ACTUATOR).id] = gripper.ctrl_from_aperture(
-            gripper.STROKE_M
-        )
-        spec.add_key(name="home", qpos=qpos, ctrl=ctrl)
+        attach_effector(spec, hand, spec.site("gripper_mount"), GRIPPER_PREFIX)
+        home = dict(zip(JOINTS, HOME_Q, strict=True))
+        opening = {GRIPPER_PREFIX + gripper.ACTUATOR: gripper.ctrl_from_aperture(gripper.STROKE_M)}
+        set_home(spec, home, {**home, **opening})
         return spec
 
     def effector_ctrl(self, plan: ToolPlan) -> dict[str, np.ndarray]:
