@@ -3,7 +3,7 @@
     .venv/bin/python bench/bench_arm_measurement.py --cache DIR     # the 6 perception scenarios
     .venv/bin/python bench/bench_arm_measurement.py --cache DIR --every 30 --scenarios 2
 
-On every `--every`-th frame the arm's silhouette fit (`arm_silhouette.py`) starts at the true
+On every `--every`-th frame the arm's silhouette fit (`arm_fit.py`) starts at the true
 joints and runs against that frame's colour posterior, with the colour model learnt along the
 true trajectory and the effector at the model level nearest its true opening. With a weak prior
 (0.5 rad) the result shows where the contour measurements alone put the TCP; with the prior at

@@ -21,7 +21,8 @@ from tcidm_core.perception.pipeline import perceive
 from tcidm_core.perception.settings import PerceptionSettings
 from tcidm_core.perception.solve.arm_chain import ArmModel
 from tcidm_core.perception.solve.arm_depth import ArmDepthFit
-from tcidm_core.perception.solve.arm_silhouette import ArmOptions, ArmSilhouetteRefiner
+from tcidm_core.perception.solve.arm_options import ArmOptions
+from tcidm_core.perception.solve.arm_silhouette import ArmSilhouetteRefiner
 from tcidm_core.perception.solve.projection import SUPERSAMPLE, contour_points
 from tcidm_core.perception.solve.tool_model import ToolModel, articulated_models
 from tcidm_core.perception.tracking.tracker import ToolTracker

@@ -1,7 +1,8 @@
 """A posed model's image: masks drawn from its geoms, contour points with their 3D generators,
 projection Jacobians and the colour posterior sampled along correspondence lines.
 
-Shared by the tool's own silhouette fit (`silhouette.py`) and the arm's (`arm_silhouette.py`).
+Shared by the tool's own silhouette fit (`silhouette.py`) and the arm's (`arm_lines.py`,
+`arm_fit.py`).
 Frames: points in the base frame (m); the camera is OpenCV optical; pixels of the full image.
 """
 
