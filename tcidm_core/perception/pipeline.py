@@ -50,6 +50,7 @@ from tcidm_core.perception.solve.rigid import (
 from tcidm_core.perception.solve.silhouette import SilhouetteRefiner
 from tcidm_core.perception.solve.tool_model import ToolModel, articulated_models
 from tcidm_core.perception.tracking.multistart import refine_multistart
+from tcidm_core.perception.tracking.refinement import refine_edges
 from tcidm_core.perception.tracking.tracker import ToolTrace, ToolTracker
 from tcidm_core.registry import ComponentEntry
 from tcidm_core.tool_plan import ToolPlan, ToolTrack
@@ -296,7 +297,7 @@ def perceive(
                         silhouettes[tool] = SilhouetteRefiner(tr, bundle.frames[0])
                     T = silhouettes[tool].refine(tr, T if ok else tr.predict(), bundle.frames[t])
                 elif settings.refine:
-                    T, _ = tr.refine_edges(T if ok else tr.predict(), gray)
+                    T, _ = refine_edges(tr, T if ok else tr.predict(), gray)
             else:
                 T, res, n_inl, ok = _baseline_step(tr, depth, settings)
             if ok or settings.solver == "robust":  # robust: T is the fallback when not ok

@@ -204,3 +204,23 @@ def articulated_models(embodiment: Embodiment, tool: str, levels: int = 9) -> li
     if stroke is None:
         return [ToolModel(embodiment, tool)]
     return [ToolModel(embodiment, tool, float(a)) for a in np.linspace(0.0, stroke, levels)]
+
+
+def moving_part_samples(
+    models: list[ToolModel], rng: np.random.Generator, per_geom: int = 12
+) -> np.ndarray:
+    """Points (TCP frame) inside every geom that moves between effector levels, at every level."""
+    if len(models) < 2:
+        return np.zeros((0, 3))
+    moving = [
+        g
+        for g in range(len(models[0].hulls_tcp))
+        if np.abs(models[0].hulls_tcp[g] - models[-1].hulls_tcp[g]).max() > 1e-4
+    ]
+    samples = []
+    for model in models:
+        for g in moving:
+            hull = model.hulls_tcp[g]
+            w = rng.dirichlet(np.full(hull.shape[0], 0.3), size=per_geom)
+            samples.append(w @ hull)
+    return np.vstack(samples) if samples else np.zeros((0, 3))

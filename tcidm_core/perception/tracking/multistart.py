@@ -1,9 +1,10 @@
 """Re-acquiring a tool against per-frame depth: model refinement from several starts.
 
 The arm_fusion = false path of the per-frame-depth pipeline: each frame's pose is the tool
-model's point-to-plane refinement against the aligned depth (`ToolTracker.refine`), started from
-the track solve, the motion prediction, the last pose and, while nothing is confirmed, poses
-about the prediction; the best-supported plausible result wins. Frames: base frame, metres.
+model's point-to-plane refinement against the aligned depth (`refinement.refine_depth`),
+started from the track solve, the motion prediction, the last pose and, while nothing is
+confirmed, poses about the prediction; the best-supported plausible result wins. Frames: base
+frame, metres.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import numpy as np
 
 from tcidm_core.geometry import pose_errors
 from tcidm_core.perception.settings import PerceptionSettings
+from tcidm_core.perception.tracking.refinement import refine_depth
 from tcidm_core.perception.tracking.tracker import ToolTracker
 
 
@@ -48,10 +50,10 @@ def refine_multistart(
         if k >= len(starts) and best is not None and best[0] >= 0:
             break  # the restarts are for re-acquisition only
         tr.level = level
-        T, res = tr.refine(start, depth, prior)
+        T, res = refine_depth(tr, start, depth, prior)
         support = tr.support
         if tr.choose_level(T, depth):
-            T_lvl, res_lvl = tr.refine(T, depth, prior)
+            T_lvl, res_lvl = refine_depth(tr, T, depth, prior)
             if tr.support >= support - 0.02:  # within the support's frame-to-frame noise
                 T, res = T_lvl, res_lvl
             else:  # the new opening explains the depth worse: keep the old one
