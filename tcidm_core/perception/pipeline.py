@@ -4,10 +4,11 @@ Per tool: a mask from the tool's own model at its known frame-0 pose, Lucas-Kana
 forward-backward check (re-seeded every frame inside the eroded predicted mask), 3D lifting, a
 robust rigid solve of the absolute TCP pose against each track's TCP-frame anchor (Kabsch with
 RANSAC when depth exists at frame t, PnP against the anchors otherwise), then model-based
-point-to-plane refinement against the depth of frame t; without per-frame depth, the whole arm's
-silhouette fitted in joint space from `q0` (`arm_silhouette.py`), or the tool's own silhouette. Variants for the benchmark:
-`solver="topk"` is the paper-faithful chain (top-K rigid tracks, per-step Kabsch, the frame-0
-scale/shift applied to every frame); `solver="centroid"` is a 2D-tracker baseline.
+point-to-plane refinement against the depth of frame t (`depth_steps.py`); without per-frame
+depth, the whole arm's silhouette fitted in joint space from `q0` (`arm_silhouette.py`), or the
+tool's own silhouette. Variants for the benchmark (`depth_steps.py`): `solver="topk"` is the
+paper-faithful chain (top-K rigid tracks, per-step Kabsch, the frame-0 scale/shift applied to
+every frame); `solver="centroid"` is a 2D-tracker baseline.
 """
 
 from __future__ import annotations
@@ -32,7 +33,8 @@ from tcidm_core.perception.depth.alignment import (
     as_seen_by_first_camera,
     moving_cameras,
 )
-from tcidm_core.perception.depth.imaging import sample_at, to_gray
+from tcidm_core.perception.depth.imaging import to_gray
+from tcidm_core.perception.depth_steps import baseline_step, refine_with_depth
 from tcidm_core.perception.settings import (
     DEPTH_MODES,
     SOLVERS,
@@ -42,14 +44,8 @@ from tcidm_core.perception.settings import (
 from tcidm_core.perception.solve.arm_depth import ArmDepthFit
 from tcidm_core.perception.solve.arm_silhouette import ArmSilhouetteRefiner
 from tcidm_core.perception.solve.depth_term import DepthMeasurement
-from tcidm_core.perception.solve.rigid import (
-    apply,
-    kabsch,
-    rigid_top_k,
-)
 from tcidm_core.perception.solve.silhouette import SilhouetteRefiner
 from tcidm_core.perception.solve.tool_model import ToolModel, articulated_models
-from tcidm_core.perception.tracking.multistart import refine_multistart
 from tcidm_core.perception.tracking.refinement import refine_edges
 from tcidm_core.perception.tracking.tracker import ToolTrace, ToolTracker
 from tcidm_core.registry import ComponentEntry
@@ -289,7 +285,7 @@ def perceive(
                     status[tool][t] = arms[tool].status
                     ok = arms[tool].status != "extrapolated"
                 elif settings.refine and depth is not None:
-                    T, ok, res = _refine_with_depth(
+                    T, ok, res = refine_with_depth(
                         tr, T if ok else None, depth, settings, arm_fits.get(tool)
                     )
                 elif settings.refine and settings.frame0_refine != "edges":
@@ -299,7 +295,7 @@ def perceive(
                 elif settings.refine:
                     T, _ = refine_edges(tr, T if ok else tr.predict(), gray)
             else:
-                T, res, n_inl, ok = _baseline_step(tr, depth, settings)
+                T, res, n_inl, ok = baseline_step(tr, depth, settings)
             if ok or settings.solver == "robust":  # robust: T is the fallback when not ok
                 tr.T_prev, tr.T = tr.T, T
                 tr.unconfirmed = 0 if ok else tr.unconfirmed + 1
@@ -340,27 +336,6 @@ def perceive(
     return PerceptionResult(plan, traces, ms, warnings, heads)
 
 
-def _refine_with_depth(
-    tr: ToolTracker,
-    T_tracks: np.ndarray | None,
-    depth: np.ndarray,
-    settings: PerceptionSettings,
-    arm: ArmDepthFit | None,
-) -> tuple[np.ndarray, bool, float]:
-    """This frame's pose from the depth: the tool's own refinement (`refine_multistart`), or,
-    while its tracks are gone, the arm's joint fit when the depth confirms the arm. The arm
-    follows every pose confirmed from the tracks."""
-    if arm is not None and T_tracks is None:
-        T = arm.fit(depth, tr.level)
-        if arm.support >= settings.arm_depth_support:
-            tr.choose_level(T, depth)
-            return T, True, 0.0
-    T, ok, res = refine_multistart(tr, T_tracks, depth, settings)
-    if arm is not None and ok and T_tracks is not None:
-        arm.follow(T, tr.level)
-    return T, ok, res
-
-
 def _effector(
     bundle: PlanBundle,
     embodiment: Embodiment,
@@ -374,29 +349,3 @@ def _effector(
     if embodiment.gripper_stroke_m(tool) is None:
         return NoEffector(), {"source": "none"}, []
     return estimate_aperture(bundle, embodiment, tool, T_base_tcp, np.asarray(aperture_m), measured)
-
-
-def _baseline_step(
-    tr: ToolTracker, depth: np.ndarray | None, settings: PerceptionSettings
-) -> tuple[np.ndarray, float, int, bool]:
-    """Paper-faithful chained top-K Kabsch, or the centroid-only 2D-tracker baseline."""
-    if depth is None or tr.uv.shape[0] < 3:
-        return tr.T, np.nan, 0, False
-    z = sample_at(depth, tr.uv.astype(np.float64))
-    ok = z > 0
-    x = tr.camera.to_base(tr.camera.backproject(tr.uv[ok].astype(np.float64), z[ok]))
-    prev_x = apply(tr.T, tr.anchor[ok])  # anchors hold the previous frame's observations
-    if settings.solver == "centroid":
-        T = tr.T.copy()
-        T[:3, 3] += x.mean(0) - prev_x.mean(0)
-        res = 0.0
-        n_inl = int(ok.sum())
-    else:
-        idx = rigid_top_k(prev_x, x, settings.top_k)
-        dT = kabsch(prev_x[idx], x[idx])
-        T = dT @ tr.T
-        res = float(np.sqrt(np.mean(np.sum((apply(dT, prev_x[idx]) - x[idx]) ** 2, 1))))
-        n_inl = len(idx)
-    tr.uv = tr.uv[ok]
-    tr.anchor = apply(np.linalg.inv(T), x)  # re-anchor: each step is relative to the last
-    return T, res, n_inl, True
