@@ -174,7 +174,7 @@ def _mediapipe_keypoints(
 
 def is_hand_bundle(folder: Path) -> bool:
     """A plan bundle of a human hand (`meta.json` embodiment `human_hand`)."""
-    from tcidm_core.perception.bundle import read_meta
+    from tcidm_core.perception.bundle_meta import read_meta
 
     return read_meta(Path(folder)).get("embodiment") == "human_hand"
 
