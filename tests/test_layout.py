@@ -94,15 +94,9 @@ def test_every_package_is_listed_for_the_wheel() -> None:
 
 
 MAX_LINES = 400
-LONGER = {
-    "tcidm_core.perception.bundle",
-    "tcidm_core.perception.pipeline",
-    "tcidm_core.perception.solve.arm_silhouette",
-    "tcidm_core.perception.tracking.tracker",
-}
-"""Modules still over `MAX_LINES` (issue 20, item 6: to be split); no other may grow past it."""
+"""No module may grow past this (issue 20, item 6): split it by concept instead."""
 
 
-def test_no_module_is_longer_than_400_lines_but_the_listed_ones() -> None:
+def test_no_module_is_longer_than_400_lines() -> None:
     lines = {name: len(path.read_text().splitlines()) for name, path in _modules().items()}
-    assert sorted(n for n, k in lines.items() if k > MAX_LINES and n not in LONGER) == []
+    assert sorted(n for n, k in lines.items() if k > MAX_LINES) == []
