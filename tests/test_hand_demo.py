@@ -20,6 +20,10 @@ def test_ball_hit_demo_moves_the_ball_from_a_small_human_hand_video(tmp_path: Pa
     assert report["perception"]["frames"] > 60
     assert report["wrist_err_mm"]["mean"] < 80.0
     assert report["object_moved_m"] >= 0.05 and report["success"]
+    collisions = report["collisions"]  # the ball is the hand's to hit; the table is not touched
+    assert collisions["checked_waypoints"] == report["perception"]["frames"]
+    assert collisions["grasp_contact_waypoints"] and collisions["scene"]["grasped_voxels"] > 4
+    assert not any(p[0] == "table" or p[1] == "table" for p in collisions["pairs"])
     assert (tmp_path / "report.json").is_file() and (tmp_path / "bundle" / "video.mp4").is_file()
 
 

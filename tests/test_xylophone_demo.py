@@ -26,6 +26,10 @@ def test_yellow_bar_from_the_plan_video_sounds_and_no_other(tmp_path: Path) -> N
     assert report["score"]["wrong_bar_hits"] == 0
     assert outcome.execution.contacts["arm_arm_steps"] == 0
     assert outcome.execution.violations == {"position": 0, "velocity": 0, "acceleration": 0}
+    collisions = report["collisions"]  # self, table, xylophone and frame 0: the strike allowed
+    assert collisions["colliding_waypoints"] == [] and collisions["scene"]["obstacle_voxels"] == 0
+    assert collisions["scene"]["robot_voxels"] == collisions["scene"]["voxels"] > 100
+    assert collisions["allowed"]["*mallet_head / xylophone/bar_*"]["waypoints"]
     for tool in ("left_mallet", "right_mallet"):  # both mallets were tracked in the video
         assert report["perception"]["error_vs_render_mm"][tool]["mean"] < 15.0
         assert (
@@ -58,6 +62,7 @@ def test_franka_plan_video_is_replayed_by_the_right_ur5_arm(tmp_path: Path) -> N
     assert main([*args, "--no-video", "--out", str(out)]) == 0
     report = json.loads((out / "report.json").read_text())
     assert [p["note"] for p in report["played"]] == ["E5"]
+    assert report["collisions"]["colliding_waypoints"] == []  # the Franka's silhouette masked
     assert report["perception"]["error_vs_render_mm"]["right_mallet"]["mean"] < 15.0
     meta = json.loads((out / "bundle" / "meta.json").read_text())
     assert meta["embodiment"] == "franka_mallet"

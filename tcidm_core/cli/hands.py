@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from tcidm_core.cli.common import registry_of
+from tcidm_core.cli.common import add_collision_flag, registry_of
 
 
 def cmd_hand_demo(args: argparse.Namespace) -> int:
@@ -18,4 +18,5 @@ def add_parsers(sub: Any) -> None:
     from tcidm_core.hands.commands import add_hand_demo_parser
 
     add_hand_demo_parser(sub)
+    add_collision_flag(sub.choices["hand-demo"])
     sub.choices["hand-demo"].set_defaults(func=cmd_hand_demo)

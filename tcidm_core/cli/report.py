@@ -60,25 +60,11 @@ def print_ik(report: dict[str, Any], out: Path) -> None:
 
 
 def print_collisions(collisions: dict[str, Any] | None, indent: str = "") -> None:
-    """The collision check's verdict: none, or the first 10 colliding waypoints."""
-    if collisions is None:
-        return
-    hits = collisions["colliding_waypoints"]
-    if not hits:
-        print(
-            f"{indent}collisions: none in {collisions['checked_waypoints']} waypoints "
-            f"(scene: {collisions['scene']['source']}; {collisions['ms']:.0f} ms)"
-        )
-        return
-    print(f"{indent}WARNING: {len(hits)} colliding waypoint(s):")
-    for hit in hits[:10]:
-        pairs = ", ".join(" / ".join(p) for p in hit["pairs"][:3])
-        print(
-            f"{indent}  waypoint {hit['index']} (t={hit['time_s']:.3f} s): {pairs} "
-            f"({hit['penetration_m'] * 1e3:.1f} mm)"
-        )
-    if len(hits) > 10:
-        print(f"{indent}  ... and {len(hits) - 10} more (see report.json)")
+    """The collision check's verdict (`collision.lines.collision_lines`)."""
+    from tcidm_core.collision.lines import collision_lines
+
+    for line in collision_lines(collisions, indent):
+        print(line)
 
 
 def timing_line(timing: dict[str, Any]) -> str:

@@ -1,27 +1,32 @@
 """Collision check of a JointPlan in MuJoCo: self-collision, the table and the frame-0 scene.
 
 At every waypoint the arm joints are set to `q[k]` (effector joints stay at the `home` keyframe:
-an open gripper), `mj_forward` runs MuJoCo's own collision detection with the plugin's contype /
+an open gripper); `mj_forward` runs MuJoCo's own collision detection with the plugin's contype /
 conaffinity, excludes and parent filter, and each contact deeper than `tolerance_m` is flagged
 with its pair of bodies. Contacts inside one effector (the subtree of the tool's body) are the
-effector's own; contacts with the grasped object are counted apart, not flagged.
+effector's own; contacts an `allow.Allowed` rule names (the effector on the grasped object, a
+mallet head in a bar) are counted per rule, not flagged. A `world.Workcell` (the xylophone) is
+part of the checked scene.
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import mujoco
 import numpy as np
 
+from tcidm_core.collision.allow import DEFAULT_ALLOWED, GRASP, Allowed, AllowList
 from tcidm_core.collision.frame0 import Frame0Scene
 from tcidm_core.collision.settings import CollisionSettings
 from tcidm_core.collision.world import (
     GRASPED_BODY,
     SCENE_BODY,
     TABLE_BODY,
+    Workcell,
     add_boxes,
     body_name,
     robot_data_at,
@@ -53,13 +58,15 @@ class Collision:
 
 @dataclass(frozen=True)
 class CollisionReport:
-    """The check of one plan: colliding waypoints, waypoints touching the grasped object."""
+    """The check of one plan: colliding waypoints, and per allowed rule the waypoints it allowed
+    (`grasp_contacts`: those of `allow.GRASP`)."""
 
     waypoints: int
     collisions: tuple[Collision, ...]
     grasp_contacts: tuple[int, ...]
     seconds: float
     scene: dict[str, Any] = field(default_factory=dict)
+    allowed: dict[Allowed, tuple[int, ...]] = field(default_factory=dict)
 
     @property
     def colliding_waypoints(self) -> list[int]:
@@ -78,6 +85,10 @@ class CollisionReport:
             "colliding_waypoints": [c.to_json() for c in self.collisions],
             "pairs": self.pair_counts(),
             "grasp_contact_waypoints": list(self.grasp_contacts),
+            "allowed": {
+                rule.name: {"why": rule.why, "waypoints": list(hits)}
+                for rule, hits in self.allowed.items()
+            },
             "scene": self.scene,
             "ms": self.seconds * 1e3,
         }
@@ -117,13 +128,19 @@ def check_joint_plan(
     plan: JointPlan,
     scene: Frame0Scene | None = None,
     settings: CollisionSettings | None = None,
+    *,
+    workcell: Workcell | None = None,
+    allowed: Sequence[Allowed] = DEFAULT_ALLOWED,
 ) -> CollisionReport:
-    """Check every waypoint of `plan` on `embodiment` against itself, the table and `scene`."""
+    """Check every waypoint of `plan` on `embodiment` against itself, the table, `workcell` and
+    `scene`; contacts the `allowed` rules name are counted, not flagged."""
     settings = settings or CollisionSettings()
     start = time.perf_counter()
     plan.require_joints(embodiment.joint_names)
     spec = embodiment.robot_spec()
     add_boxes(spec, TABLE_BODY, table_box())
+    if workcell is not None:
+        workcell.add(spec)
     if scene is not None:
         if len(scene.obstacles):
             add_boxes(spec, SCENE_BODY, scene.obstacles)
@@ -132,34 +149,44 @@ def check_joint_plan(
     model = compile_spec(spec, f"{embodiment.name}: the collision-check scene")
     data, qadr = robot_data_at(model, plan.joint_names)
     owner = effector_bodies(embodiment, model)
-    grasped = model.body(GRASPED_BODY).id if scene is not None and len(scene.grasped) else -1
+    rules = AllowList(model, owner, allowed)
     collisions: list[Collision] = []
-    touching: list[int] = []
+    hits: list[list[int]] = [[] for _ in rules.rules]
     for k in range(plan.n_waypoints):
         data.qpos[qadr] = plan.q[k]
         mujoco.mj_forward(model, data)
         pairs: dict[tuple[str, str], float] = {}
-        touches = False
+        fired: set[int] = set()
         for contact in data.contact[: data.ncon]:
             if contact.dist >= -settings.tolerance_m:
                 continue
-            b1, b2 = (int(model.geom_bodyid[g]) for g in (contact.geom1, contact.geom2))
+            g1, g2 = int(contact.geom1), int(contact.geom2)
+            b1, b2 = int(model.geom_bodyid[g1]), int(model.geom_bodyid[g2])
             if owner[b1] >= 0 and owner[b1] == owner[b2]:
                 continue
-            if grasped in (b1, b2):
-                touches = True
+            rule = rules.rule_of(g1, g2)
+            if rule >= 0:
+                fired.add(rule)
                 continue
-            n1, n2 = body_name(model, contact.geom1), body_name(model, contact.geom2)
+            n1, n2 = body_name(model, g1), body_name(model, g2)
             pair = (n1, n2) if n1 <= n2 else (n2, n1)
             pairs[pair] = max(pairs.get(pair, 0.0), -float(contact.dist))
-        if touches:
-            touching.append(k)
+        for rule in fired:
+            hits[rule].append(k)
         if pairs:
             depth = max(pairs.values())
             collisions.append(Collision(k, float(plan.times[k]), tuple(sorted(pairs)), depth))
     stats = dict(scene.stats) if scene is not None else {"source": "none (self and table only)"}
+    if workcell is not None:
+        stats["workcell"] = workcell.name
+    allowed_hits = {rule: tuple(h) for rule, h in zip(rules.rules, hits, strict=True)}
     return CollisionReport(
-        plan.n_waypoints, tuple(collisions), tuple(touching), time.perf_counter() - start, stats
+        plan.n_waypoints,
+        tuple(collisions),
+        allowed_hits.get(GRASP, ()),
+        time.perf_counter() - start,
+        stats,
+        allowed_hits,
     )
 
 
@@ -172,14 +199,19 @@ def enforce(report: CollisionReport, what: str = "joint plan") -> None:
 
 
 def check_for_report(
-    embodiment: Embodiment, plan: JointPlan, scene: Frame0Scene | None = None
+    embodiment: Embodiment,
+    plan: JointPlan,
+    scene: Frame0Scene | None = None,
+    *,
+    workcell: Workcell | None = None,
+    allowed: Sequence[Allowed] = DEFAULT_ALLOWED,
 ) -> dict[str, Any] | None:
     """The `collisions` entry of `report.json` per the embodiment's `[collision]` settings (None
     when `check = false`); raises `CollisionError` when a waypoint collides and `fail = true`."""
     settings = embodiment.config.collision
     if not settings.check:
         return None
-    report = check_joint_plan(embodiment, plan, scene, settings)
+    report = check_joint_plan(embodiment, plan, scene, settings, workcell=workcell, allowed=allowed)
     if settings.fail:
         enforce(report)
     return report.to_json()

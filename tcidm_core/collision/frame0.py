@@ -2,9 +2,10 @@
 
 Pixels -> base-frame points (`T_base_camera`, `K`) -> points within reach and above the table ->
 voxels -> minus the seen robot (voxels within `robot_margin_m` of its geoms at `q0`, found by
-MuJoCo's collision detection with that margin) -> minus the object to be grasped (voxels near the
-TCP where the gripper closes, kept apart so that contacts with it are counted, not flagged) ->
-columns standing on the table plane.
+MuJoCo's collision detection with that margin) and of the known workcell (`world.Workcell`, e.g.
+the xylophone, checked as its own geoms) -> minus the object to be grasped (voxels near the TCP
+where the gripper closes, or near the points a task names as its object, kept apart so that the
+effector's contacts with it are counted, not flagged) -> columns standing on the table plane.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import numpy as np
 from tcidm_core.camera import PinholeCamera
 from tcidm_core.collision.obstacles import Boxes, cell_boxes, columns, near_any, voxel_cells
 from tcidm_core.collision.settings import CollisionSettings
-from tcidm_core.collision.world import add_boxes, robot_data_at
+from tcidm_core.collision.world import Workcell, add_boxes, robot_data_at
 from tcidm_core.effector import GripperState
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.errors import DepthError
@@ -84,15 +85,22 @@ def grasp_points(plan: ToolPlan, drop: float) -> np.ndarray:
 
 
 def robot_cells(
-    embodiment: Embodiment, q0: np.ndarray, cells: np.ndarray, settings: CollisionSettings
+    embodiment: Embodiment,
+    q0: np.ndarray,
+    cells: np.ndarray,
+    settings: CollisionSettings,
+    workcell: Workcell | None = None,
 ) -> np.ndarray:
-    """Boolean (M,): cell m lies within `robot_margin_m` of a robot geom at `q0`.
+    """Boolean (M,): cell m lies within `robot_margin_m` of a robot geom at `q0` (or of a geom of
+    `workcell`).
 
     Distances come from `mj_geomDistance` (MuJoCo's own narrow phase): contacts would miss the
     base link, as MuJoCo never collides two static bodies."""
     if cells.shape[0] == 0:
         return np.zeros(0, dtype=bool)
     spec = embodiment.robot_spec()
+    if workcell is not None:
+        workcell.add(spec)
     add_boxes(spec, CANDIDATES_BODY, cell_boxes(cells, settings.voxel_m))
     model = compile_spec(spec, f"{embodiment.name}: the frame-0 collision scene")
     data, qadr = robot_data_at(model, embodiment.joint_names)
@@ -104,7 +112,11 @@ def robot_cells(
     robot = np.flatnonzero(
         (model.geom_bodyid != body) & ((model.geom_contype | model.geom_conaffinity) != 0)
     )
-    robot = robot[model.geom_bodyid[robot] != 0]
+    known = model.geom_bodyid[robot] != 0
+    if workcell is not None:
+        names = [model.geom(int(g)).name for g in robot]
+        known |= np.array([n.startswith(workcell.prefix) for n in names], dtype=bool)
+    robot = robot[known]
     margin = settings.robot_margin_m
     gap = np.linalg.norm(
         data.geom_xpos[candidates][:, None, :] - data.geom_xpos[robot][None, :, :], axis=2
@@ -125,20 +137,26 @@ def frame0_scene(
     camera: PinholeCamera,
     plan: ToolPlan | None,
     settings: CollisionSettings,
+    *,
+    workcell: Workcell | None = None,
+    object_points_m: np.ndarray | None = None,
 ) -> Frame0Scene:
-    """Obstacles from frame-0 depth, without the seen robot (at `q0`, when known) and without the
-    object the `plan`'s gripper closes on."""
+    """Obstacles from frame-0 depth, without the seen robot (at `q0`, when known), the known
+    `workcell` and the object the `plan`'s gripper closes on or that lies within
+    `object_radius_m` of `object_points_m` (K, 3; base frame, m)."""
     points = depth_points(depth0_m, camera)
     keep = (np.linalg.norm(points, axis=1) <= settings.reach_m) & (
         points[:, 2] >= settings.table_clearance_m
     )
     cells = voxel_cells(points[keep], settings.voxel_m, settings.min_points)
     robot = (
-        robot_cells(seen, q0, cells, settings)
+        robot_cells(seen, q0, cells, settings, workcell)
         if q0 is not None
         else np.zeros(cells.shape[0], dtype=bool)
     )
     grasps = grasp_points(plan, settings.grasp_drop) if plan is not None else np.zeros((0, 3))
+    if object_points_m is not None:
+        grasps = np.concatenate([grasps, np.asarray(object_points_m, float).reshape(-1, 3)])
     grasped = near_any(cells, settings.voxel_m, grasps, settings.object_radius_m) & ~robot
     scene = ~robot & ~grasped
     stats = {

@@ -8,6 +8,9 @@ world) is not checked against them: it does not move, and near it frame 0 shows 
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
+
 import mujoco
 import numpy as np
 
@@ -20,6 +23,18 @@ GRASPED_BODY = "grasped_object"
 TABLE_HALF_HEIGHT_M = 0.375
 """As in `tcidm_core.sim.scene`: the table top is the plane z = 0."""
 ALL_BITS = (1 << 31) - 1
+
+
+@dataclass(frozen=True)
+class Workcell:
+    """Known objects of a task's scene beside the table (e.g. the xylophone): `add(spec)` adds
+    them to a robot's spec; every geom it adds is named `{prefix}...`. The check collides the
+    plan with them, and frame-0 voxels within `[collision].robot_margin_m` of them are theirs,
+    not obstacles."""
+
+    name: str
+    add: Callable[[mujoco.MjSpec], None]
+    prefix: str
 
 
 def add_boxes(

@@ -24,6 +24,7 @@ import numpy as np
 
 from tcidm_core.bundle_writer import BundleMeta, BundleWriter
 from tcidm_core.camera import PinholeCamera
+from tcidm_core.demos.collisions import check_hand_plan
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.errors import ConfigError
 from tcidm_core.hands import human
@@ -143,6 +144,19 @@ def add_task_objects(spec: mujoco.MjSpec, task: str) -> None:
         frame = world.add_frame(pos=CLOTH_CENTRE)
         spec.attach(child, frame=frame, prefix="cloth/")
         return
+    raise ConfigError(f"hand task {task!r}; valid: {list(TASKS)}")
+
+
+def task_object_points(task: str) -> np.ndarray:
+    """(K, 3) points of the task's object at rest (base frame, m): the ball's centre, the cloth's
+    grid vertices 0.1 m apart. The collision check counts the hand's contacts with what lies
+    near them."""
+    if task == "ball":
+        return BALL_POS[None].copy()
+    if task == "cloth":
+        g = ((np.arange(CLOTH_COUNT) - (CLOTH_COUNT - 1) / 2) * CLOTH_SPACING_M)[::4]
+        x, y = np.meshgrid(g, g)
+        return CLOTH_CENTRE + np.column_stack([x.ravel(), y.ravel(), np.zeros(x.size)])
     raise ConfigError(f"hand task {task!r}; valid: {list(TASKS)}")
 
 
@@ -276,6 +290,7 @@ def run_hand_task(
         T_gt = gt["T_base_tcp"]
     wrist_err = np.linalg.norm(plan.tools[0].T_base_tcp[:, :3, 3] - T_gt[:, :3, 3], axis=1)
     joint_plan = embodiment.solve(plan, q0=start_configuration(embodiment, plan))
+    collisions = check_hand_plan(embodiment, bundle, joint_plan, task_object_points(task_name))
     spec = hand_task_scene(embodiment, task_name)
     positions: list[np.ndarray] = []
 
@@ -299,6 +314,7 @@ def run_hand_task(
         },
         "ik_unreachable": int((~joint_plan.reachable).sum()),
         "tracking_err_mm_mean": float(result.pos_err_m.mean() * 1e3),
+        "collisions": collisions,
         "object_moved_m": moved,
         "object_needed_m": need,
         "success": moved >= need,

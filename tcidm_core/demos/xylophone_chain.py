@@ -18,6 +18,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from tcidm_core.demos.collisions import check_xylophone_plan
 from tcidm_core.demos.melody import Note, score_onsets
 from tcidm_core.demos.xylophone import Performance, play, strike_plan, xylophone_scene
 from tcidm_core.demos.xylophone_bundle import (
@@ -65,6 +66,8 @@ class XylophoneOutcome:
     perception_error_mm: dict[str, dict[str, float]]
     timings_s: dict[str, float]
     expert_unreachable: list[int]
+    collisions: dict[str, Any] | None = None
+    """`report.json`'s `collisions` (`demos.collisions.check_xylophone_plan`); None: not checked."""
 
     @property
     def success(self) -> bool:
@@ -97,6 +100,7 @@ class XylophoneOutcome:
                 "unreachable": jp.unreachable_waypoints.tolist(),
                 "pos_err_mm_max": float(jp.ik_pos_err_m.max() * 1e3),
             },
+            "collisions": self.collisions,
             "perception": {
                 **self.perception.report(),
                 "error_vs_render_mm": self.perception_error_mm,
@@ -166,6 +170,11 @@ def run_xylophone_from_video(
     joint_plan.save(out / "joint_plan.npz")
     timings["ik"] = time.perf_counter() - start
     start = time.perf_counter()
+    collisions = check_xylophone_plan(
+        embodiment, xylo, seen, xylophone_of(seen), bundle, result.plan, joint_plan
+    )
+    timings["collision_check"] = time.perf_counter() - start
+    start = time.perf_counter()
     spec = xylophone_scene(embodiment, xylo)
     spec.visual.quality.shadowsize = 2048
     camera.add_to_spec(spec, CAMERA)
@@ -198,6 +207,7 @@ def run_xylophone_from_video(
         _gt_errors(bundle_dir, result),
         timings,
         expert.unreachable_waypoints.tolist(),
+        collisions,
     )
     (out / "report.json").write_text(json.dumps(outcome.report(), indent=2) + "\n")
     return outcome

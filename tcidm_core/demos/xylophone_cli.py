@@ -6,8 +6,10 @@ import argparse
 from pathlib import Path
 
 from tcidm_core.cli_args import parse_size
+from tcidm_core.collision.lines import collision_lines
 from tcidm_core.demos.melody import Note, load_melody
 from tcidm_core.demos.xylophone_chain import TARGETS, run_xylophone_from_video, xylophone_of
+from tcidm_core.outdir import staged_output
 from tcidm_core.registry import Registry
 
 DEFAULT_EMBODIMENT = "ur5_dual_mallets"
@@ -35,17 +37,18 @@ def cmd_xylophone(args: argparse.Namespace, registry: Registry, embodiment_name:
         notes = tuple(Note(n.time_s, n.note, tools[0]) for n in notes)
     width, height = parse_size(args.size)
     out = Path(args.out if args.out != "tcidm_out/demo" else "tcidm_out/xylophone")
-    outcome = run_xylophone_from_video(
-        embodiment,
-        notes,
-        out,
-        width=width,
-        height=height,
-        seed=args.seed,
-        video=not args.no_video,
-        plan_embodiment=seen,
-        instruction=what,
-    )
+    with staged_output(out) as stage:  # a collision with `collision.fail`: nothing written
+        outcome = run_xylophone_from_video(
+            embodiment,
+            notes,
+            stage,
+            width=width,
+            height=height,
+            seed=args.seed,
+            video=not args.no_video,
+            plan_embodiment=seen,
+            instruction=what,
+        )
     r = outcome.report()
     s = r["score"]
     print(f"tcidm demo xylophone: {what} on {embodiment.name}")
@@ -78,6 +81,8 @@ def cmd_xylophone(args: argparse.Namespace, registry: Registry, embodiment_name:
         f"  limits      position {v['position']}, velocity {v['velocity']}, acceleration "
         f"{v.get('acceleration', 0)} violations"
     )
+    for line in collision_lines(r["collisions"], indent="  "):
+        print(line)
     print(f"  played      {[(round(o['time_s'], 3), o['note']) for o in r['played']]}")
     print(f"  result {'SUCCESS' if outcome.success else 'FAILURE'}; outputs in {out.resolve()}")
     return 0 if outcome.success else 1

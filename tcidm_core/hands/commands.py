@@ -60,13 +60,16 @@ def add_train_parser(train: Any) -> None:
 
 def cmd_hand_demo(args: argparse.Namespace, registry: Registry) -> int:
     from tcidm_core.cli_args import parse_size
+    from tcidm_core.collision.lines import collision_lines
     from tcidm_core.demos.hand_tasks import run_hand_task
+    from tcidm_core.outdir import staged_output
 
     embodiment = registry.create(args.embodiment, overrides=list(args.set or []))
     width, height = parse_size(args.size)
-    report = run_hand_task(
-        embodiment, args.task, Path(args.out), width, height, args.keypoints, not args.no_video
-    )
+    with staged_output(Path(args.out)) as stage:  # `collision.fail` on a collision: nothing
+        report = run_hand_task(
+            embodiment, args.task, stage, width, height, args.keypoints, not args.no_video
+        )
     p = report["perception"]
     print(f"tcidm hand-demo: {args.task} on {embodiment.name} ({width}x{height} human-hand video)")
     print(
@@ -78,6 +81,8 @@ def cmd_hand_demo(args: argparse.Namespace, registry: Registry) -> int:
         f"  robot       IK unreachable {report['ik_unreachable']} waypoints, TCP tracking "
         f"{report['tracking_err_mm_mean']:.1f} mm mean"
     )
+    for line in collision_lines(report["collisions"], indent="  "):
+        print(line)
     print(
         f"  result      object moved {report['object_moved_m'] * 100:.1f} cm (needs >= "
         f"{report['object_needed_m'] * 100:.0f} cm): {'SUCCESS' if report['success'] else 'FAILURE'}"

@@ -21,6 +21,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from tcidm_core.collision.world import Workcell
 from tcidm_core.errors import ConfigError
 from tcidm_core.resources import package_file
 
@@ -172,6 +173,11 @@ def add_xylophone(spec: mujoco.MjSpec, xylo: Xylophone, bars: bool = True) -> No
             conaffinity=1,
             friction=[0.6, 0.005, 0.0001],
         )
+
+
+def xylophone_workcell(xylo: Xylophone) -> Workcell:
+    """The xylophone as the collision check's workcell: rails, posts and bars at rest."""
+    return Workcell("xylophone", lambda spec: add_xylophone(spec, xylo), PREFIX)
 
 
 @dataclass(frozen=True)
