@@ -5,12 +5,10 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import cv2
 import numpy as np
 import pytest
-from depth_render import render_depth0
+from depth_render import CAMERA, render_depth0, write_bundle
 
-from tcidm_core.camera import PinholeCamera
 from tcidm_core.cli import main
 from tcidm_core.collision.check import check_joint_plan
 from tcidm_core.collision.frame0 import frame0_scene
@@ -28,9 +26,6 @@ from tcidm_core.tool_plan import ToolPlan
 R_TOP_DOWN = np.diag([1.0, -1.0, -1.0])
 STROKE_M = 0.085
 FINGERS_ON_TABLE = {("gripper/left_finger", "table"), ("gripper/right_finger", "table")}
-CAMERA = PinholeCamera.look_at(
-    320, 240, 55.0, np.array([1.55, 0.45, 0.95]), np.array([0.3, 0.0, 0.25])
-)
 
 
 @pytest.fixture(scope="module")
@@ -107,32 +102,6 @@ def test_the_demo_plan_collides_with_nothing_but_the_grasped_cube(franka: Embodi
     # Without the robot's own silhouette removed, the arm at q0 would collide with itself.
     unmasked = frame0_scene(franka, None, depth0, CAMERA, plan, settings)
     assert 0 in check_joint_plan(franka, jp, unmasked, settings).colliding_waypoints
-
-
-def write_bundle(folder: Path, embodiment: Embodiment, boxes: list[Box]) -> Path:
-    """A one-frame plan bundle (docs/design.md §2): frame, metric depth of frame 0, meta.json."""
-    (folder / "frames").mkdir(parents=True)
-    q0 = embodiment.home_q
-    depth0 = render_depth0(embodiment, q0, boxes, CAMERA)
-    frame = np.full((CAMERA.height, CAMERA.width, 3), 128, dtype=np.uint8)
-    cv2.imwrite(str(folder / "frames" / "000000.png"), frame)
-    np.save(folder / "depth0.npy", depth0)
-    meta = {
-        "fps": 30.0,
-        "camera": {
-            "width": CAMERA.width,
-            "height": CAMERA.height,
-            "K": CAMERA.K.tolist(),
-            "T_base_camera": CAMERA.T_base_camera.tolist(),
-        },
-        "embodiment": embodiment.name,
-        "joint_names": list(embodiment.joint_names),
-        "q0": q0.tolist(),
-        "T_base_tcp0": embodiment.fk(q0)["gripper"].tolist(),
-        "effector0": {"aperture": 1.0},
-    }
-    (folder / "meta.json").write_text(json.dumps(meta))
-    return folder
 
 
 def test_a_box_seen_in_frame_0_is_flagged_on_a_plan_through_it(

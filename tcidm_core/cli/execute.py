@@ -7,7 +7,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -20,6 +20,10 @@ from tcidm_core.cli.common import (
 )
 from tcidm_core.cli.report import stream_line
 from tcidm_core.errors import ConfigError, PluginLoadError
+
+if TYPE_CHECKING:
+    from tcidm_core.joint_plan import JointPlan
+    from tcidm_core.tool_plan import ToolPlan
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
@@ -81,16 +85,25 @@ def cmd_dry_run(args: argparse.Namespace) -> int:
     check_interpolation(args.interpolation)
     if not (args.tracking_mm > 0 and np.isfinite(args.tracking_mm)):
         raise ConfigError(f"--tracking-mm: expected a number > 0 (mm), got {args.tracking_mm:g}")
-    options = ExecutorOptions(
-        rate_hz=rate, interpolation=args.interpolation, tracking_tol_m=args.tracking_mm * 1e-3
-    )
     joint_plan = JointPlan.load(Path(args.input))
+    tool_plan = _grasp_plan(args, joint_plan)
     registry = registry_of(args)
     entry = registry.executor(args.executor)
     embodiment = registry.create(
         args.embodiment, Path(args.config) if args.config else None, list(args.set or [])
     )
     joint_plan.require_joints(embodiment.joint_names)
+    scene = None
+    if args.bundle:
+        from tcidm_core.collision.bundle_scene import bundle_scene
+
+        scene = bundle_scene(registry, embodiment, Path(args.bundle), joint_plan, tool_plan)
+    options = ExecutorOptions(
+        rate_hz=rate,
+        interpolation=args.interpolation,
+        tracking_tol_m=args.tracking_mm * 1e-3,
+        obstacles=scene.obstacles if scene is not None else None,
+    )
     executor = entry.factory(embodiment, options)
     if not isinstance(executor, Executor):
         raise PluginLoadError(f"executor {args.executor!r}: its factory returned {executor!r}")
@@ -98,6 +111,13 @@ def cmd_dry_run(args: argparse.Namespace) -> int:
         f"tcidm dry-run: {args.input} on {embodiment.name}, executor {executor.name} at "
         f"{rate:g} Hz ({args.interpolation} commands)"
     )
+    if scene is not None:
+        st = scene.stats
+        print(
+            f"  scene  frame 0 of {args.bundle}: {st['obstacle_voxels']} obstacle voxels "
+            f"({len(scene.obstacles)} columns); left out: {st['robot_voxels']} of the robot, "
+            f"{st['grasped_voxels']} of the object to be grasped; {st['ms']:.0f} ms"
+        )
     unreachable = unreachable_refusal(joint_plan)
     if unreachable:
         print(f"  WARNING: {unreachable}")
@@ -128,12 +148,41 @@ def cmd_dry_run(args: argparse.Namespace) -> int:
             "accepted": not refusals,
             "refusals": [r.to_json() for r in refusals],
             "metrics": metrics,
+            "scene": scene.stats if scene is not None else None,
         }
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         write_json(Path(args.json), report)
     verdict = "accepted" if not refusals else f"{len(refusals)} refusal(s)"
     print(f"  result {verdict}: {'exit 0' if not refusals else 'exit 1'}")
     return 0 if not refusals else 1
+
+
+def _grasp_plan(args: argparse.Namespace, joint_plan: JointPlan) -> ToolPlan | None:
+    """The ToolPlan whose gripper closings mark the object to be grasped in `--bundle`'s frame 0:
+    `--tool-plan`, else the `tool_plan.json` beside the joint plan, else None."""
+    from tcidm_core.errors import MissingFileError, PlanValidationError
+    from tcidm_core.tool_plan import ToolPlan
+
+    if args.tool_plan is not None and not args.bundle:
+        raise ConfigError("--tool-plan: only with --bundle (it marks the object in frame 0)")
+    if not args.bundle:
+        return None
+    if args.tool_plan is not None:
+        path = Path(args.tool_plan)
+        if not path.exists():
+            raise MissingFileError(f"--tool-plan: {path} not found; expected a tool_plan.json")
+    else:
+        source = Path(args.input)
+        path = (source if source.is_dir() else source.parent) / "tool_plan.json"
+        if not path.is_file():
+            return None
+    plan = ToolPlan.load(path)
+    if plan.n_frames != joint_plan.n_waypoints:
+        raise PlanValidationError(
+            f"--tool-plan {path}: {plan.n_frames} frames, the joint plan has "
+            f"{joint_plan.n_waypoints} waypoints; expected the ToolPlan it was solved from"
+        )
+    return plan
 
 
 def add_parsers(sub: Any) -> None:
@@ -176,4 +225,15 @@ def add_parsers(sub: Any) -> None:
     )
     p.add_argument("--tracking-mm", type=float, default=10.0, help="TCP tracking error bound (mm)")
     p.add_argument("--json", help="also write the refusals and metrics to this JSON file")
+    p.add_argument(
+        "--bundle",
+        help="a plan bundle: the obstacles its frame-0 depth shows join the table in the "
+        "simulated scene (contacts with them are refused as collision)",
+    )
+    p.add_argument(
+        "--tool-plan",
+        help="with --bundle: the ToolPlan the joint plan was solved from; its gripper closings "
+        "mark the object to be grasped, left out of the obstacles (default: tool_plan.json "
+        "beside the joint plan, if any)",
+    )
     p.set_defaults(func=cmd_dry_run)

@@ -1,12 +1,13 @@
 """Collision check of a JointPlan in MuJoCo: self-collision, the table and the frame-0 scene.
 
-At every waypoint the arm joints are set to `q[k]` (effector joints stay at the `home` keyframe:
-an open gripper); `mj_forward` runs MuJoCo's own collision detection with the plugin's contype /
-conaffinity, excludes and parent filter, and each contact deeper than `tolerance_m` is flagged
-with its pair of bodies. Contacts inside one effector (the subtree of the tool's body) are the
-effector's own; contacts an `allow.Allowed` rule names (the effector on the grasped object, a
-mallet head in a bar) are counted per rule, not flagged. A `world.Workcell` (the xylophone) is
-part of the checked scene.
+At every waypoint the arm joints are set to `q[k]` and the effector joints to where the
+waypoint's commands hold them (`effector_pose.py`: the plan's gripper aperture; with
+`effector_at_plan = false` they stay at the `home` keyframe, an open gripper); `mj_forward` runs
+MuJoCo's own collision detection with the plugin's contype / conaffinity, excludes and parent
+filter, and each contact deeper than `tolerance_m` is flagged with its pair of bodies. Contacts
+inside one effector (the subtree of the tool's body) are the effector's own; contacts an
+`allow.Allowed` rule names (the effector on the grasped object, a mallet head in a bar) are
+counted per rule, not flagged. A `world.Workcell` (the xylophone) is part of the checked scene.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import mujoco
 import numpy as np
 
 from tcidm_core.collision.allow import DEFAULT_ALLOWED, GRASP, Allowed, AllowList
+from tcidm_core.collision.effector_pose import effector_poses
 from tcidm_core.collision.frame0 import Frame0Scene
 from tcidm_core.collision.settings import CollisionSettings
 from tcidm_core.collision.world import (
@@ -150,10 +152,14 @@ def check_joint_plan(
     data, qadr = robot_data_at(model, plan.joint_names)
     owner = effector_bodies(embodiment, model)
     rules = AllowList(model, owner, allowed)
+    poses = effector_poses(embodiment, plan) if settings.effector_at_plan else None
+    eff_qadr = poses.qposadr(model) if poses is not None else None
     collisions: list[Collision] = []
     hits: list[list[int]] = [[] for _ in rules.rules]
     for k in range(plan.n_waypoints):
         data.qpos[qadr] = plan.q[k]
+        if poses is not None:
+            data.qpos[eff_qadr] = poses.qpos[k]
         mujoco.mj_forward(model, data)
         pairs: dict[tuple[str, str], float] = {}
         fired: set[int] = set()
@@ -179,6 +185,7 @@ def check_joint_plan(
     stats = dict(scene.stats) if scene is not None else {"source": "none (self and table only)"}
     if workcell is not None:
         stats["workcell"] = workcell.name
+    stats["effector"] = "at the plan's commands" if poses is not None else "at home"
     allowed_hits = {rule: tuple(h) for rule, h in zip(rules.rules, hits, strict=True)}
     return CollisionReport(
         plan.n_waypoints,

@@ -19,6 +19,9 @@ class CollisionSettings:
     """Run the check at all."""
     fail: bool = False
     """A collision is an error (exit code 2, nothing written) instead of a flagged waypoint."""
+    effector_at_plan: bool = True
+    """Pose the effector's joints at each waypoint's commands (the plan's gripper aperture, a
+    hand's retargeted fingers; `effector_pose.py`); false: at `home` (an open gripper)."""
     tolerance_m: float = field(default=0.001, metadata=METRES)
     """Penetrations up to this depth are not collisions (mesh hulls touching at 0)."""
     voxel_m: float = field(default=0.02, metadata=METRES)

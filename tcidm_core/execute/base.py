@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 if TYPE_CHECKING:
+    from tcidm_core.collision.obstacles import Boxes
     from tcidm_core.joint_plan import JointPlan
 
 KINDS = (
@@ -81,6 +82,10 @@ class ExecutorOptions:
     """TCP tracking error (m) beyond which the run is refused."""
     start_tol_rad: float = 0.01
     """Largest difference (rad) between the robot's state and the plan's first waypoint."""
+    obstacles: Boxes | None = None
+    """Static obstacles beside the table (axis-aligned boxes, base frame, m): the scene a plan
+    bundle's frame 0 shows (`collision.frame0`, `tcidm dry-run --bundle`). A simulated executor
+    adds them to its scene; contacts with them are refused as `collision`."""
 
 
 @dataclass

@@ -11,8 +11,9 @@ What a real controller would refuse, in the order a run meets it:
   ranges, velocity, acceleration, jerk; and a plan for other joints than the embodiment's;
 - `execute`: a TCP tracking error (achieved `tcp` site vs the forward kinematics of the command
   at the same sample, m) over `ExecutorOptions.tracking_tol_m`, and contacts deeper than
-  `[collision].tolerance_m` between robot bodies, or the robot and the table (contacts inside
-  one effector's subtree are its own, as in `collision.check`).
+  `[collision].tolerance_m` between robot bodies, or the robot and the table or the obstacles of
+  `ExecutorOptions.obstacles` (the frame-0 scene of a bundle, `frame0_scene`, without the object
+  to be grasped: contacts inside one effector's subtree are its own, as in `collision.check`).
 """
 
 from __future__ import annotations
@@ -26,7 +27,8 @@ import mujoco
 import numpy as np
 
 from tcidm_core.collision.check import effector_bodies
-from tcidm_core.collision.world import TABLE_BODY, add_boxes, body_name, table_box
+from tcidm_core.collision.obstacles import Boxes
+from tcidm_core.collision.world import SCENE_BODY, TABLE_BODY, add_boxes, body_name, table_box
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.errors import StreamError
 from tcidm_core.execute.base import Execution, ExecutorOptions, Refusal
@@ -90,7 +92,7 @@ class MujocoExecutor:
         except StreamError:  # refused by check: nothing to run
             return Execution(self.name, refusals)
         limits, derived = stream_limits(self.embodiment.limits)
-        run = _simulate(self.embodiment, cmds)
+        run = _simulate(self.embodiment, cmds, self.options.obstacles)
         tol = self.options.tracking_tol_m
         over = np.flatnonzero(run["tcp_err_m"] > tol)
         if over.size:
@@ -138,13 +140,18 @@ class MujocoExecutor:
         return Execution(self.name, refusals, metrics)
 
 
-def _simulate(embodiment: Embodiment, cmds: Commands) -> dict[str, Any]:
-    """Run `cmds` in the robot's MJCF with the table; per-sample tracking errors and contacts."""
+def _simulate(
+    embodiment: Embodiment, cmds: Commands, obstacles: Boxes | None = None
+) -> dict[str, Any]:
+    """Run `cmds` in the robot's MJCF with the table (and `obstacles`); per-sample tracking
+    errors and contacts."""
     sim = embodiment.config.sim
     period = 1.0 / cmds.rate_hz
     substeps = max(1, math.ceil(period / sim.timestep_s - 1e-9))
     spec = embodiment.robot_spec()
     add_boxes(spec, TABLE_BODY, table_box())
+    if obstacles is not None and len(obstacles):
+        add_boxes(spec, SCENE_BODY, obstacles)
     spec.option.timestep = period / substeps
     model = compile_spec(spec, f"{embodiment.name}: the executor's scene")
     data = mujoco.MjData(model)
