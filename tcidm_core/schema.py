@@ -8,7 +8,7 @@ with the key, the value and what is valid, before anything is built.
 Field types understood: `bool`, `int`, `float` (an int is accepted), `str`, `Literal[...]`
 (the options are listed in the error), and `tuple[float, ...]` (a TOML array of numbers; a
 field's `metadata={"length": n}` fixes its length). `metadata={"min": a, "max": b}` bounds a
-number (inclusive).
+number, or each number of such an array (inclusive).
 """
 
 from __future__ import annotations
@@ -68,10 +68,16 @@ def _checked(kind: Any, value: Any, where: str, meta: typing.Mapping[str, Any]) 
         return kind(value)
     if origin is tuple:
         n = meta.get("length")
+        lo, hi = meta.get("min", -float("inf")), meta.get("max", float("inf"))
         numbers = isinstance(value, list) and all(finite_number(v) for v in value)
-        if not numbers or (n is not None and len(value) != n):
+        if (
+            not numbers
+            or (n is not None and len(value) != n)
+            or not all(lo <= v <= hi for v in value)
+        ):
             size = f"{n} numbers" if n is not None else "numbers"
-            raise ConfigError(f"{where}: expected an array of {size}, got {value!r}")
+            bounds = _number(float, meta).removeprefix("a finite number")
+            raise ConfigError(f"{where}: expected an array of {size}{bounds}, got {value!r}")
         return tuple(float(v) for v in value)
     raise TypeError(f"{where}: unsupported field type {kind!r} in a config schema")
 

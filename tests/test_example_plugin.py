@@ -74,6 +74,39 @@ print(json.dumps({
 }))
 """
 
+MOUNTED = """
+import json
+import mujoco
+import numpy as np
+from tcidm_core.errors import ConfigError
+from tcidm_core.registry import load_registry
+
+registry = load_registry(strict=True)
+mount = ["mount.pos_m=[0.3, -0.2, 0.05]", "mount.yaw_deg=30"]
+qs = np.random.default_rng(1).uniform(-3.0, 3.0, (10, 6))
+fk_moved = {}
+for backend in ("mink", "placo"):
+    set_backend = f"ik.backend={backend}"
+    at_origin = registry.create("ur3", overrides=[set_backend])
+    moved = registry.create("ur3", overrides=[set_backend, *mount])
+    fk_moved[backend] = [moved.fk(q)["tool"].tolist() for q in qs]
+    fk_moved[backend + "_origin"] = [at_origin.fk(q)["tool"].tolist() for q in qs]
+model = moved.robot_spec().compile()
+data = mujoco.MjData(model)
+mujoco.mj_kinematics(model, data)
+try:
+    registry.create("ur3", overrides=["mount.yaw=30"])
+    error = None
+except ConfigError as exc:
+    error = str(exc)
+print(json.dumps({
+    "fk": fk_moved,
+    "base_pos": data.body("base_link").xpos.tolist(),
+    "base_mat": data.body("base_link").xmat.reshape(3, 3).tolist(),
+    "error": error,
+}))
+"""
+
 
 def _env(**extra: str) -> dict[str, str]:
     """The caller's environment without anything that would change which plugins load."""
@@ -159,6 +192,26 @@ def test_ur3_models_share_one_tcp_frame_with_servos_and_home(ur3_venv: tuple[Pat
     np.testing.assert_allclose(info["R_tool0_tcp"], np.eye(3), atol=1e-9)
     assert tuple(info["actuators"]) == UR3_JOINTS
     np.testing.assert_allclose(info["home_qpos"], UR3_HOME_Q, atol=1e-12)
+
+
+def test_ur3_at_a_mount_has_its_tcp_moved_by_exactly_that_transform(
+    ur3_venv: tuple[Path, Path],
+) -> None:
+    """`[mount]` (`tcidm_core.mount.BaseMount`) places the base in both models: every TCP pose
+    of mink (MJCF site) and placo (URDF link) is `T_world_base @` the pose at the origin."""
+    python, work = ur3_venv
+    info = json.loads(_ok(_run(python, "-c", MOUNTED, cwd=work)))
+    yaw = np.deg2rad(30.0)
+    T = np.eye(4)
+    T[:3, :3] = [[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]]
+    T[:3, 3] = [0.3, -0.2, 0.05]
+    for backend in ("mink", "placo"):
+        moved, origin = np.array(info["fk"][backend]), np.array(info["fk"][backend + "_origin"])
+        np.testing.assert_allclose(moved, T @ origin, atol=1e-9)
+    np.testing.assert_allclose(info["fk"]["mink"], info["fk"]["placo"], atol=1e-9)
+    np.testing.assert_allclose(info["base_pos"], T[:3, 3], atol=1e-12)
+    np.testing.assert_allclose(info["base_mat"], T[:3, :3], atol=1e-12)
+    assert info["error"] == "[mount]: unknown key(s) ['yaw']; valid keys: ['pos_m', 'yaw_deg']"
 
 
 @pytest.mark.parametrize("backend", ["mink", "placo"])

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from tcidm_core.config import EmbodimentConfig
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.hookspecs import hookimpl
+from tcidm_core.mount import BaseMount, position_field, yaw_field
 from tcidm_core.registry import EmbodimentEntry
 from tcidm_core.resources import package_file
 
@@ -18,12 +19,20 @@ XYZ = {"length": 3}
 
 @dataclass(frozen=True)
 class DualMount:
-    """`[mount]`: each arm's `base_link` in the world (table top z = 0): position (m), yaw (deg)."""
+    """`[mount]`: each arm's `base_link` in the world (table top z = 0): position (m), yaw (deg).
 
-    left_pos_m: tuple[float, ...] = field(default=(0.40, 0.62, 0.0), metadata=XYZ)
-    left_yaw_deg: float = -90.0
-    right_pos_m: tuple[float, ...] = field(default=(0.40, -0.62, 0.0), metadata=XYZ)
-    right_yaw_deg: float = 90.0
+    By default the arms stand at the two ends of the xylophone, facing each other across it: each
+    reaches its half of the bars from its own side, so the wrists never meet above the middle bars.
+    """
+
+    left_pos_m: tuple[float, ...] = position_field((0.40, 0.62, 0.0))
+    left_yaw_deg: float = yaw_field(-90.0)
+    right_pos_m: tuple[float, ...] = position_field((0.40, -0.62, 0.0))
+    right_yaw_deg: float = yaw_field(90.0)
+
+    def base(self, arm: str) -> BaseMount:
+        """The placement of arm `left` or `right`."""
+        return BaseMount(getattr(self, f"{arm}_pos_m"), getattr(self, f"{arm}_yaw_deg"))
 
 
 @dataclass(frozen=True)

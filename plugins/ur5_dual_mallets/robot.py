@@ -29,9 +29,11 @@ from tcidm_core.arm_model import add_position_servos
 from tcidm_core.embodiment import Arm, Embodiment
 from tcidm_core.errors import ConfigError
 from tcidm_core.ik.base import ArmLimits, IKBackend
+from tcidm_core.mount import T_world_base
+from tcidm_core.schema import parse_table
 from tcidm_core.sim.xylophone import Xylophone, add_xylophone, load_xylophone
 from tcidm_core.urdf import cached_urdf_file, example_robot_data_dir, load_urdf, mjspec_from_urdf
-from tcidm_plugins.ur5_dual_mallets import mallet
+from tcidm_plugins.ur5_dual_mallets import DualMount, mallet
 
 URDF = Path("ur_description") / "urdf" / "ur5_robot.urdf"
 """Relative to example-robot-data's `robots` folder."""
@@ -51,9 +53,6 @@ HOME_Q = {
 }
 """Per arm (rad): elbow up, the mallet pointing down, its head 0.2 m above the table at
 (0.36, +-0.12) m for the default mounting, tool x axis along world -y (an IK solution)."""
-DEFAULT_MOUNT = {"left": ([0.40, 0.62, 0.0], -90.0), "right": ([0.40, -0.62, 0.0], 90.0)}
-"""The arms stand at the two ends of the xylophone, facing each other across it: each reaches its
-half of the bars from its own side, so the wrists never meet above the middle bars."""
 VELOCITY_RAD_S = np.pi
 """UR5 datasheet: 180 deg/s on every joint."""
 ELBOW_RANGE_RAD = np.pi
@@ -63,7 +62,6 @@ EFFORT_NM = np.array([150.0, 150.0, 150.0, 28.0, 28.0, 28.0])
 """UR5 joint torque ratings (N m), as the URDF's `effort`."""
 ARMATURE = 0.1
 """Reflected rotor inertia per joint (kg m^2)."""
-MOUNT_KEYS = {f"{arm}_{k}" for arm in ARMS for k in ("pos_m", "yaw_deg")}
 MODEL_KEYS = {
     "xylophone_pos_m",
     "collision_avoidance",
@@ -116,16 +114,8 @@ class DualUR5Mallets(Embodiment):
 
     def T_world_base(self, arm: str) -> np.ndarray:
         """Mounting of `arm`'s `base_link` in the world frame, from `[mount]` (4x4, m)."""
-        mount = self._check_table("mount", MOUNT_KEYS)
-        default_pos, default_yaw = DEFAULT_MOUNT[arm]
-        pos = np.asarray(mount.get(f"{arm}_pos_m", default_pos), dtype=np.float64)
-        if pos.shape != (3,):
-            raise ConfigError(f"[mount].{arm}_pos_m: expected [x, y, z] in metres, got {pos}")
-        yaw = np.deg2rad(float(mount.get(f"{arm}_yaw_deg", default_yaw)))
-        T = np.eye(4)
-        T[:3, :3] = [[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]]
-        T[:3, 3] = pos
-        return T
+        mount = parse_table(DualMount, self.config.table("mount"), "[mount]")
+        return T_world_base(mount.base(arm))
 
     @cached_property
     def xylophone(self) -> Xylophone:

@@ -7,6 +7,7 @@ from collections.abc import Callable
 from tcidm_core.config import EmbodimentConfig
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.hookspecs import hookimpl
+from tcidm_core.mount import BaseMount
 from tcidm_core.registry import EmbodimentEntry
 from tcidm_core.resources import package_file
 
@@ -28,5 +29,6 @@ def tcidm_register_embodiments(register: Callable[[EmbodimentEntry], None]) -> N
             factory=_build,
             config_path=CONFIG_PATH,
             description="Universal Robots UR3 with a rigid tool on the flange (mink or placo IK)",
+            tables={"mount": BaseMount},  # optional [mount]: base position (m) and yaw (deg)
         )
     )

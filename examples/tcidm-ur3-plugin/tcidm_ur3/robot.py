@@ -1,7 +1,9 @@
 """Universal Robots UR3 (example-robot-data `ur3_robot.urdf`) carrying a rigid tool.
 
-Frames: the base of every `T_base_tcp` is the URDF root (`world`, coincident with `base_link`; the
-UR controller's `base` frame is turned 180 deg about z from it). The flange is `tool0` (z out of the
+Frames: the base of every `T_base_tcp` is the URDF root (`world`, the workcell frame), where
+`base_link` stands at its `[mount]` placement (`tcidm_core.mount.BaseMount`: position in m, yaw
+about world z in deg; default the identity, `base_link` = `world`). The UR controller's `base`
+frame is turned 180 deg about z from `base_link`. The flange is `tool0` (z out of the
 flange). The TCP (`tcp` site in MJCF, `tcp` link in the URDF) is `TOOL_LENGTH_M` along tool0 z with
 tool0's axes: +z is the approach axis, +y is the flange's y axis (docs/design.md §7).
 
@@ -23,6 +25,7 @@ import yourdfpy
 
 from tcidm_core.arm_model import add_position_servos
 from tcidm_core.embodiment import Arm, Embodiment
+from tcidm_core.mount import BaseMount, T_world_base, place_body
 from tcidm_core.urdf import (
     cached_urdf_file,
     example_robot_data_dir,
@@ -68,17 +71,26 @@ class UR3(Embodiment):
     def arms(self) -> tuple[Arm, ...]:
         return (Arm(name="arm", joint_names=JOINTS, tcp_site="tcp", tcp_link="tcp"),)
 
-    def _urdf(self) -> yourdfpy.URDF:
+    @property
+    def mount(self) -> BaseMount:
+        """`[mount]`: where `base_link` stands in the world frame (the identity when absent)."""
+        return BaseMount.from_table(self.config.table("mount"))
+
+    def _urdf(self, T_world_base: np.ndarray) -> yourdfpy.URDF:
+        """The UR3 with its `tcp` link, `base_link` fixed to `world` at `T_world_base` (4x4, m)."""
         urdf = load_urdf(example_robot_data_dir() / URDF)
         with_frame(urdf, "tcp", FLANGE, T_flange_tcp())
+        root = next(j for j in urdf.robot.joints if j.parent == "world")  # world_joint
+        root.origin = T_world_base
         return urdf
 
     def urdf_path(self) -> Path:
-        return cached_urdf_file(self._urdf(), "ur3")
+        return cached_urdf_file(self._urdf(T_world_base(self.mount)), "ur3")
 
     def robot_spec(self) -> mujoco.MjSpec:
-        spec = mjspec_from_urdf(self._urdf())
+        spec = mjspec_from_urdf(self._urdf(np.eye(4)))
         spec.modelname = "ur3"
+        place_body(spec, "base_link", self.mount)  # the same [mount] as the URDF's world_joint
         spec.body("tcp").add_site(name="tcp", size=[0.004, 0.004, 0.004], rgba=[1, 0, 0, 0.6])
         # base_link is welded to the world, so MuJoCo does not filter it as shoulder_link's parent:
         # their meshes touch and would brake the shoulder pan joint.
