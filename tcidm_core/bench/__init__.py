@@ -71,6 +71,7 @@ def run_bench(what: str, registry: Registry, args: argparse.Namespace) -> str:
             args.workers,
             args.address,
             tuple(args.set or ()),
+            Path(args.out or "tcidm_out/bench_pick_place") / "results.json",
         )
     if what in ("pick-place", "gripper-head"):
         from tcidm_core.bench.pick_place import run as run_pick_place
@@ -93,6 +94,7 @@ def run_bench(what: str, registry: Registry, args: argparse.Namespace) -> str:
             what == "pick-place",
             first_seed=first if args.first_seed is None else args.first_seed,
             scene="randomized" if randomized else "demo",
+            results=Path(args.out or "tcidm_out/bench_pick_place") / "results.json",
         )
     if what == "parallel":
         from tcidm_core.bench.parallel import run as run_parallel

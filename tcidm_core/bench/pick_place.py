@@ -48,6 +48,8 @@ class Scene:
     task: Any
     distractors: Any
     q0: np.ndarray
+    bundle: Any = None
+    """The scene's `PlanBundle` (its frame 0 for the collision check)."""
 
 
 def _texture(seed: int, scene: str = "demo") -> str:
@@ -56,9 +58,12 @@ def _texture(seed: int, scene: str = "demo") -> str:
     return "textured" if seed % 3 == 2 else "dark"
 
 
-def scene_options(seed: int, width: int, height: int, flicker: float, scene: str) -> Any:
+def scene_options(
+    seed: int, width: int, height: int, flicker: float, scene: str, duration_s: float | None = None
+) -> Any:
     """The render options of a bench scene: the demo's (relative depth with `flicker`, dark or
-    textured gripper by seed) or the randomized family's (1 % correlated affine depth error)."""
+    textured gripper by seed) or the randomized family's (1 % correlated affine depth error);
+    `duration_s`: the plan's first seconds only (default: all of it)."""
     from tcidm_core.render import RenderOptions
     from tcidm_core.render.depth_conditions import render_options_for
 
@@ -70,8 +75,10 @@ def scene_options(seed: int, width: int, height: int, flicker: float, scene: str
             height=height,
             scene="randomized",
             gt_masks=False,
+            duration_s=duration_s,
         )
     return RenderOptions(
+        duration_s=duration_s,
         seed=seed,
         width=width,
         height=height,
@@ -90,6 +97,7 @@ def perceive_scene(
     height: int,
     flicker: float,
     scene: str = "demo",
+    duration_s: float | None = None,
 ) -> Scene:
     """Render (or reuse) the scene's bundle, perceive it, and read the aperture with each head."""
     from tcidm_core.perception.bundle import load_bundle
@@ -97,9 +105,10 @@ def perceive_scene(
     from tcidm_core.render import GroundTruth, plan_scene, render_bundle
     from tcidm_core.render.ground_truth import FILENAME
 
-    options = scene_options(seed, width, height, flicker, scene)
+    options = scene_options(seed, width, height, flicker, scene, duration_s)
     prefix = "randomized_" if scene == "randomized" else ""
-    folder = cache / f"{prefix}seed{seed}_{width}x{height}"
+    clip = f"_{duration_s:g}s" if duration_s is not None else ""
+    folder = cache / f"{prefix}seed{seed}_{width}x{height}{clip}"
     if not (folder / FILENAME).is_file():
         render_bundle(embodiment, folder, options, progress=False)
     variation = plan_scene(embodiment, options).variation
@@ -138,6 +147,7 @@ def perceive_scene(
         variation.task,
         variation.distractors,
         np.asarray(json.loads((folder / "meta.json").read_text())["q0"]),
+        bundle,
     )
 
 
@@ -158,9 +168,13 @@ def run(
     flicker: float = 0.005,
     first_seed: int = FIRST_SEED,
     scene: str = "demo",
+    results: Path | None = None,
+    duration_s: float | None = None,
 ) -> str:
     """`embodiment` must be configured with `[effector].source = "geometric"`; scenes are seeds
-    `first_seed` onwards, of the demo's family or (`scene="randomized"`) the randomized one."""
+    `first_seed` onwards, of the demo's family or (`scene="randomized"`) the randomized one.
+    Each executed plan's collision check (`bench.collisions`) goes to `results` (JSON, one row
+    per scene and head) and its `collision wp` into the table's cells."""
     seeds = range(first_seed, first_seed + scenes)
     if first_seed < FIRST_SEED or (
         scene == "randomized" and set(seeds) & set(RANDOMIZED_TRAINING_SEEDS)
@@ -170,6 +184,8 @@ def run(
             f"{RANDOMIZED_TRAINING_SEEDS.start}-{RANDOMIZED_TRAINING_SEEDS.stop - 1} are the "
             f"aperture head's training scenes; use >= {FIRST_SEED}, outside that range"
         )
+    from tcidm_core.bench.collisions import check_bench_plan, write_results
+    from tcidm_core.collision.summary import wp_cell
     from tcidm_core.demos.pick_place import run_pick_place
     from tcidm_core.render.expert import gripper_tool
 
@@ -179,9 +195,12 @@ def run(
     outcomes: dict[str, list[tuple[bool, float]]] = {h: [] for h in HEADS}
     rates = []
     rows = []
+    records: list[dict[str, Any]] = []
+    check_s = episode_s = 0.0
     for k in range(scenes):
         seed = first_seed + k
-        scene_k = perceive_scene(embodiment, cache, seed, width, height, flicker, scene)
+        t_scene = time.perf_counter()
+        scene_k = perceive_scene(embodiment, cache, seed, width, height, flicker, scene, duration_s)
         rates.append(scene_k.learned_fps)
         cells = [f"{seed:>5d} {_texture(seed, scene):>8s}"]
         for head in HEADS:
@@ -196,8 +215,23 @@ def run(
                     obstacles=scene_k.distractors,
                 )
                 outcomes[head].append((out.success, out.final_error_m))
+                t_check = time.perf_counter()
+                collisions = check_bench_plan(embodiment, scene_k.bundle, plan, out.joint_plan)
+                check_s += time.perf_counter() - t_check
+                records.append(
+                    {
+                        "seed": seed,
+                        "head": head,
+                        "success": bool(out.success),
+                        "final_error_cm": float(out.final_error_m * 100),
+                        "collisions": collisions,
+                    }
+                )
                 mark = "ok  " if out.success else "FAIL"
-                cells.append(f"{mark} {out.final_error_m * 100:5.1f} cm")
+                cells.append(
+                    f"{mark} {out.final_error_m * 100:5.1f} cm {wp_cell([collisions]):>7s}"
+                )
+        episode_s += time.perf_counter() - t_scene
         rows.append(" | ".join(cells))
     depth = "1 % correlated error" if scene == "randomized" else f"{flicker * 100:g} % flicker"
     lines = [
@@ -206,12 +240,20 @@ def run(
         f"{depth}; TCP perceived once per scene, aperture from each head"
     ]
     if execute:
+        wp = {h: wp_cell(r["collisions"] for r in records if r["head"] == h) for h in HEADS}
         lines += [
-            " seed  texture | " + " | ".join(f"{h:<13s}" for h in HEADS),
+            "per head: result, placed cm, collision wp (colliding waypoints / checked, or 0)",
+            " seed  texture | " + " | ".join(f"{h:<21s}" for h in HEADS),
             *rows,
             "success       | "
-            + " | ".join(f"{sum(s for s, _ in outcomes[h]):>2d}/{scenes:<10d}" for h in HEADS),
+            + " | ".join(f"{sum(s for s, _ in outcomes[h]):>2d}/{scenes:<18d}" for h in HEADS),
+            "collision wp  | " + " | ".join(f"{wp[h]:<21s}" for h in HEADS),
+            f"collision check: {check_s:.1f} s of {episode_s:.0f} s "
+            f"({100 * check_s / max(episode_s, 1e-9):.1f} %)",
         ]
+        if results is not None:
+            write_results(results, records)
+            lines.append(f"results: {results}")
     lines.append("")
     lines.append(
         "head          | aperture MAE mm (mean, worst scene) | events within +-2 frames | "

@@ -11,6 +11,7 @@ same perceived TCP. Success: the cube lifted and placed within 2 cm. Scenes are 
 from __future__ import annotations
 
 import tempfile
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -37,6 +38,7 @@ def pick_place_scene(spec: PickPlaceSpec) -> dict[str, Any]:
     """Render a randomized scene's whole plan with 1 % correlated relative depth, perceive it
     (the configured aperture head), solve IK and execute beside the cube in MuJoCo; success is
     the cube lifted and placed within 2 cm, from the video alone."""
+    from tcidm_core.bench.collisions import check_bench_plan
     from tcidm_core.bench.pick_place import with_aperture
     from tcidm_core.demos.pick_place import run_pick_place
     from tcidm_core.effector import GripperState
@@ -48,6 +50,7 @@ def pick_place_scene(spec: PickPlaceSpec) -> dict[str, Any]:
     from tcidm_core.render.depth_conditions import render_options_for
     from tcidm_core.render.ground_truth import FILENAME as GT_FILENAME
 
+    t_episode = time.perf_counter()
     embodiment = load_registry().create(spec.embodiment, overrides=list(spec.overrides))
     options = render_options_for(
         "affine_depth_1pct",
@@ -66,12 +69,19 @@ def pick_place_scene(spec: PickPlaceSpec) -> dict[str, Any]:
     dp, dr = pose_errors(result.plan.tools[0].T_base_tcp, truth.T_base_tcp)
     assert bundle.q0 is not None
 
-    def execute(plan: Any) -> Any:
-        return run_pick_place(
+    checks: dict[str, Any] = {}
+    check_s = [0.0]
+
+    def execute(plan: Any, name: str) -> Any:
+        out = run_pick_place(
             embodiment, variation.task, plan=plan, q0=bundle.q0, obstacles=variation.distractors
         )
+        start = time.perf_counter()
+        checks[name] = check_bench_plan(embodiment, bundle, plan, out.joint_plan)
+        check_s[0] += time.perf_counter() - start
+        return out
 
-    outcome = execute(result.plan)
+    outcome = execute(result.plan, "collisions")
     # The same perceived TCP with the heads' own aperture (no held check, no timing by rests),
     # with the timing alone, and with the true aperture.
     track = result.plan.tools[0]
@@ -84,9 +94,11 @@ def pick_place_scene(spec: PickPlaceSpec) -> dict[str, Any]:
     raw = np.asarray(raw, dtype=np.float64)
     lag_s = embodiment.config.gripper_head.rest_align_s
     timed, _ = align_to_rest(raw, track.T_base_tcp, result.plan.fps, lag_s)
-    own = execute(with_aperture(result.plan, raw, stroke))
-    timing_only = execute(with_aperture(result.plan, timed, stroke))
-    true_aperture = execute(with_aperture(result.plan, truth.aperture, stroke))
+    own = execute(with_aperture(result.plan, raw, stroke), "collisions_own")
+    timing_only = execute(with_aperture(result.plan, timed, stroke), "collisions_timing_only")
+    true_aperture = execute(
+        with_aperture(result.plan, truth.aperture, stroke), "collisions_true_aperture"
+    )
     return {
         "seed": spec.seed,
         "success": bool(outcome.success),
@@ -98,6 +110,9 @@ def pick_place_scene(spec: PickPlaceSpec) -> dict[str, Any]:
         "rot_mean": float(dr.mean()),
         "frames": int(dp.size),
         "ms": result.ms_per_frame,
+        **checks,
+        "collision_s": check_s[0],
+        "episode_s": time.perf_counter() - t_episode,
     }
 
 
@@ -110,9 +125,13 @@ def run_pick_place_suite(
     workers: int | None = None,
     address: str | None = None,
     overrides: tuple[str, ...] = (),
+    results_path: Path | None = None,
 ) -> str:
-    """Success of pick-and-place from video over fresh randomized scenes (one line each);
-    `overrides`: `--set` keys of the embodiment's config."""
+    """Success of pick-and-place from video over fresh randomized scenes (one line each, with
+    the shipped plan's `collision wp`); `overrides`: `--set` keys of the embodiment's config;
+    the scenes' rows (with every executed plan's collision check) go to `results_path` (JSON)."""
+    from tcidm_core.bench.collisions import write_results
+    from tcidm_core.collision.summary import wp_cell
     from tcidm_core.parallel import map_tasks
 
     if first_seed is None:
@@ -131,9 +150,10 @@ def run_pick_place_suite(
         f"randomized pick-and-place from video: {embodiment}, {scenes} fresh scenes from seed "
         f"{first_seed}, {width}x{height}, relative depth with 1 % correlated error",
         f"{'seed':>10} {'result':>7} {'placed cm':>9} {'TCP cm':>7} {'deg':>6} {'ms/fr':>6} "
-        f"{'heads':>6} {'timing':>6} {'true ap.':>8}",
+        f"{'heads':>6} {'timing':>6} {'true ap.':>8} {'collision wp':>12}",
     ]
     ok = own = timing_only = true_ap = 0
+    done = [r.value for r in results if r.ok and r.value is not None]
     for spec, res in zip(specs, results, strict=True):
         if not res.ok or res.value is None:
             lines.append(f"{spec.seed:>10} {'ERROR':>7} {res.error}")
@@ -148,11 +168,21 @@ def run_pick_place_suite(
             f"{r['pos_mean']:7.2f} {r['rot_mean']:6.2f} {r['ms']:6.0f} "
             f"{'ok' if r['success_own'] else 'FAIL':>6} "
             f"{'ok' if r['success_timing_only'] else 'FAIL':>6} "
-            f"{'ok' if r['success_true_aperture'] else 'FAIL':>8}"
+            f"{'ok' if r['success_true_aperture'] else 'FAIL':>8} "
+            f"{wp_cell([r.get('collisions')]):>12}"
         )
     lines.append(
         f"success: {ok}/{scenes} as shipped; with the heads' own aperture (no held check, no "
         f"timing by rests): {own}/{scenes}; with the timing alone: {timing_only}/{scenes}; with "
         f"the true aperture on the perceived TCP: {true_ap}/{scenes}"
     )
+    check_s, episode_s = (sum(r[k] for r in done) for k in ("collision_s", "episode_s"))
+    lines.append(
+        f"collision wp (all four plans of every scene): "
+        f"{wp_cell(r[k] for r in done for k in r if k.startswith('collisions'))}; check "
+        f"{check_s:.1f} s of {episode_s:.0f} s of episodes ({100 * check_s / max(episode_s, 1e-9):.1f} %)"
+    )
+    if results_path is not None:
+        write_results(results_path, done)
+        lines.append(f"results: {results_path}")
     return "\n".join(lines)

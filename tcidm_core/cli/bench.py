@@ -91,5 +91,9 @@ def add_parsers(sub: Any) -> None:
         default="expert,oracle,tcidm,paper",
         help="metaworld: which of expert, oracle, tcidm, paper, franka_oracle (the oracle on the Franka + 2F-85, Sawyer removed), franka_tcidm (oracle alone films nothing)",
     )
-    p.add_argument("--out", help="metaworld: output folder (default tcidm_out/bench_metaworld)")
+    p.add_argument(
+        "--out",
+        help="metaworld: output folder (default tcidm_out/bench_metaworld); pick-place: its "
+        "results.json with each plan's collision check (default tcidm_out/bench_pick_place)",
+    )
     p.set_defaults(func=cmd_bench)

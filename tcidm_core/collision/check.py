@@ -23,6 +23,7 @@ import numpy as np
 from tcidm_core.collision.allow import DEFAULT_ALLOWED, GRASP, Allowed, AllowList
 from tcidm_core.collision.effector_pose import effector_poses
 from tcidm_core.collision.frame0 import Frame0Scene
+from tcidm_core.collision.obstacles import Boxes
 from tcidm_core.collision.settings import CollisionSettings
 from tcidm_core.collision.world import (
     GRASPED_BODY,
@@ -48,6 +49,8 @@ class Collision:
     time_s: float
     pairs: tuple[tuple[str, str], ...]
     penetration_m: float
+    deepest: tuple[str, str] = ("", "")
+    """The pair of bodies `penetration_m` deep."""
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -55,6 +58,7 @@ class Collision:
             "time_s": self.time_s,
             "pairs": [list(p) for p in self.pairs],
             "penetration_m": self.penetration_m,
+            "deepest_pair": list(self.deepest),
         }
 
 
@@ -133,14 +137,16 @@ def check_joint_plan(
     *,
     workcell: Workcell | None = None,
     allowed: Sequence[Allowed] = DEFAULT_ALLOWED,
+    table: Boxes | None = None,
 ) -> CollisionReport:
-    """Check every waypoint of `plan` on `embodiment` against itself, the table, `workcell` and
-    `scene`; contacts the `allowed` rules name are counted, not flagged."""
+    """Check every waypoint of `plan` on `embodiment` against itself, the table (`table`, base
+    frame, m; default `world.table_box()`, the core's scene), `workcell` and `scene`; contacts
+    the `allowed` rules name are counted, not flagged."""
     settings = settings or CollisionSettings()
     start = time.perf_counter()
     plan.require_joints(embodiment.joint_names)
     spec = embodiment.robot_spec()
-    add_boxes(spec, TABLE_BODY, table_box())
+    add_boxes(spec, TABLE_BODY, table_box() if table is None else table)
     if workcell is not None:
         workcell.add(spec)
     if scene is not None:
@@ -180,8 +186,10 @@ def check_joint_plan(
         for rule in fired:
             hits[rule].append(k)
         if pairs:
-            depth = max(pairs.values())
-            collisions.append(Collision(k, float(plan.times[k]), tuple(sorted(pairs)), depth))
+            deepest = max(pairs, key=lambda p: pairs[p])
+            collisions.append(
+                Collision(k, float(plan.times[k]), tuple(sorted(pairs)), pairs[deepest], deepest)
+            )
     stats = dict(scene.stats) if scene is not None else {"source": "none (self and table only)"}
     if workcell is not None:
         stats["workcell"] = workcell.name
@@ -212,13 +220,16 @@ def check_for_report(
     *,
     workcell: Workcell | None = None,
     allowed: Sequence[Allowed] = DEFAULT_ALLOWED,
+    table: Boxes | None = None,
 ) -> dict[str, Any] | None:
     """The `collisions` entry of `report.json` per the embodiment's `[collision]` settings (None
     when `check = false`); raises `CollisionError` when a waypoint collides and `fail = true`."""
     settings = embodiment.config.collision
     if not settings.check:
         return None
-    report = check_joint_plan(embodiment, plan, scene, settings, workcell=workcell, allowed=allowed)
+    report = check_joint_plan(
+        embodiment, plan, scene, settings, workcell=workcell, allowed=allowed, table=table
+    )
     if settings.fail:
         enforce(report)
     return report.to_json()

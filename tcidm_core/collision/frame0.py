@@ -1,11 +1,12 @@
 """Obstacles seen in frame 0: the bundle's metric depth back-projected into the base frame.
 
 Pixels -> base-frame points (`T_base_camera`, `K`) -> points within reach and above the table ->
-voxels -> minus the seen robot (voxels within `robot_margin_m` of its geoms at `q0`, found by
-MuJoCo's collision detection with that margin) and of the known workcell (`world.Workcell`, e.g.
-the xylophone, checked as its own geoms) -> minus the object to be grasped (voxels near the TCP
-where the gripper closes, or near the points a task names as its object, kept apart so that the
-effector's contacts with it are counted, not flagged) -> columns standing on the table plane.
+voxels -> minus the seen robot (voxels within `robot_margin_m` of its geoms at `q0`, visual or
+colliding (`seen_geoms`), found by MuJoCo's narrow phase with that margin) and of the known
+workcell (`world.Workcell`, e.g. the xylophone, checked as its own geoms) -> minus the object to
+be grasped (voxels near the TCP where the gripper closes, or near the points a task names as its
+object, kept apart so that the effector's contacts with it are counted, not flagged) -> columns
+standing on the table plane, less the voxels frame 0 sees through (`carved_columns`).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import mujoco
 import numpy as np
 
 from tcidm_core.camera import PinholeCamera
-from tcidm_core.collision.obstacles import Boxes, cell_boxes, columns, near_any, voxel_cells
+from tcidm_core.collision.obstacles import Boxes, cell_boxes, near_any, voxel_cells
 from tcidm_core.collision.settings import CollisionSettings
 from tcidm_core.collision.world import Workcell, add_boxes, robot_data_at
 from tcidm_core.effector import GripperState
@@ -27,6 +28,8 @@ from tcidm_core.mujoco_errors import compile_spec
 from tcidm_core.tool_plan import ToolPlan
 
 CANDIDATES_BODY = "frame0_candidates"
+HIDDEN_GROUPS = 3
+"""MuJoCo renders geom groups 0-2 by default; higher groups are hidden."""
 
 
 @dataclass(frozen=True)
@@ -84,6 +87,15 @@ def grasp_points(plan: ToolPlan, drop: float) -> np.ndarray:
     return np.array(found).reshape(-1, 3)
 
 
+def seen_geoms(model: mujoco.MjModel) -> np.ndarray:
+    """Boolean (ngeom,): geoms a camera sees (group < `HIDDEN_GROUPS`, alpha > 0) or that collide.
+
+    A robot whose visual meshes do not collide (Meta-World's Sawyer: only its hand collides)
+    shows them in frame 0, so they mask voxels too."""
+    visible = (model.geom_group < HIDDEN_GROUPS) & (model.geom_rgba[:, 3] > 0)
+    return np.asarray(visible | ((model.geom_contype | model.geom_conaffinity) != 0))
+
+
 def robot_cells(
     embodiment: Embodiment,
     q0: np.ndarray,
@@ -109,9 +121,7 @@ def robot_cells(
     body = model.body(CANDIDATES_BODY).id
     first = int(model.body_geomadr[body])
     candidates = np.arange(first, first + cells.shape[0])
-    robot = np.flatnonzero(
-        (model.geom_bodyid != body) & ((model.geom_contype | model.geom_conaffinity) != 0)
-    )
+    robot = np.flatnonzero((model.geom_bodyid != body) & seen_geoms(model))
     known = model.geom_bodyid[robot] != 0
     if workcell is not None:
         names = [model.geom(int(g)).name for g in robot]
@@ -128,6 +138,42 @@ def robot_cells(
         dist = mujoco.mj_geomDistance(model, data, int(candidates[i]), int(robot[j]), margin, None)
         hit[i] = dist < margin
     return hit
+
+
+def carved_columns(
+    cells: np.ndarray, voxel_m: float, depth0_m: np.ndarray, camera: PinholeCamera
+) -> Boxes:
+    """`obstacles.columns` of `cells`, less the voxels below each top that frame 0 sees
+    through: their centre projects onto a pixel whose depth lies more than half a voxel beyond it
+    (the space under an overhang, e.g. a button sticking out of its box); a voxel hidden from
+    the camera or at an invalid pixel stays solid. One box per run of solid voxels (m)."""
+    cells = cells[cells[:, 2] >= 0]
+    if cells.shape[0] == 0:
+        return Boxes.empty()
+    xy, inverse = np.unique(cells[:, :2], axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    top = np.zeros(xy.shape[0], dtype=np.int64)
+    np.maximum.at(top, inverse, cells[:, 2])
+    heights = top + 1
+    starts = np.concatenate([[0], np.cumsum(heights)[:-1]])
+    col = np.repeat(np.arange(xy.shape[0]), heights)
+    z = np.arange(int(heights.sum())) - starts[col]
+    solid = np.zeros(z.shape[0], dtype=bool)
+    solid[starts[inverse] + cells[:, 2]] = True
+    centres = np.column_stack([(xy[col] + 0.5) * voxel_m, (z + 0.5) * voxel_m])
+    uv, zc = camera.project(centres)
+    u, v = np.round(uv[:, 0]).astype(np.int64), np.round(uv[:, 1]).astype(np.int64)
+    inside = (zc > 0) & (u >= 0) & (u < camera.width) & (v >= 0) & (v < camera.height)
+    seen = np.zeros(z.shape[0])
+    seen[inside] = depth0_m[v[inside], u[inside]]
+    solid |= ~(np.isfinite(seen) & (seen > zc + voxel_m / 2))
+    first = solid & ((z == 0) | ~np.concatenate([[False], solid[:-1]]))
+    last = solid & ((z == top[col]) | ~np.concatenate([solid[1:], [False]]))
+    lo, hi = np.flatnonzero(first), np.flatnonzero(last)
+    bottom_m, top_m = z[lo] * voxel_m, (z[hi] + 1) * voxel_m
+    centres_m = np.column_stack([(xy[col[lo]] + 0.5) * voxel_m, (bottom_m + top_m) / 2])
+    half = np.column_stack([np.full((lo.shape[0], 2), voxel_m / 2), (top_m - bottom_m) / 2])
+    return Boxes(centres_m, half)
 
 
 def frame0_scene(
@@ -171,7 +217,7 @@ def frame0_scene(
         "grasp_points_m": grasps.tolist(),
     }
     return Frame0Scene(
-        obstacles=columns(cells[scene], settings.voxel_m),
-        grasped=columns(cells[grasped], settings.voxel_m),
+        obstacles=carved_columns(cells[scene], settings.voxel_m, depth0_m, camera),
+        grasped=carved_columns(cells[grasped], settings.voxel_m, depth0_m, camera),
         stats=stats,
     )

@@ -66,3 +66,11 @@ def near_any(
     centres = (cells + 0.5) * voxel_m
     d = np.linalg.norm(centres[:, None, :] - points_m[None, :, :], axis=2)
     return np.asarray(d.min(axis=1) <= radius_m)
+
+
+def transformed(boxes: Boxes, T: np.ndarray) -> Boxes:
+    """`boxes` moved by the rigid transform `T` (4x4, m): exact for turns by quarter turns about
+    the axes, else the axis-aligned boxes bounding the turned ones."""
+    R = np.asarray(T, dtype=np.float64)[:3, :3]
+    centres = boxes.centres_m @ R.T + np.asarray(T, dtype=np.float64)[:3, 3]
+    return Boxes(centres, boxes.half_m @ np.abs(R).T)

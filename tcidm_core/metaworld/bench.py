@@ -9,6 +9,9 @@ filmed (`film.py`); then, each in a fresh environment of the same seed, through 
 - `franka_oracle`, `franka_tcidm`: the oracle and the `tcidm` plan executed by the Franka +
   2F-85 in the task's scene with the Sawyer removed (`cross.py`, `cross_replay.py`).
 Each perceived plan's TCP error against the truth is reported (mean over frames, cm / deg).
+Each executed joint plan is collision-checked (`collisions.py`: self, Meta-World's table, the
+bundle's frame 0): `{method}_collisions` (colliding waypoints, the worst pair and its depth in
+mm), `collision_s` the episode's time spent on it.
 Episodes are independent: `run_episode(spec)` is a picklable top-level function over
 `EpisodeSpec`s, run in this process (`--workers 1`, the default) or as Ray tasks
 (`tcidm_core.parallel`: a local Ray of `--workers` CPUs, or a cluster with `--address`).
@@ -83,6 +86,7 @@ def run_episode(spec: EpisodeSpec) -> dict[str, Any]:
 
 
 def _episode(spec: EpisodeSpec) -> dict[str, Any]:
+    from tcidm_core.metaworld.collisions import check_plan, episode_scene
     from tcidm_core.perception.bundle import load_bundle
     from tcidm_core.perception.pipeline import perceive
     from tcidm_core.perception.settings import perception_settings
@@ -98,6 +102,19 @@ def _episode(spec: EpisodeSpec) -> dict[str, Any]:
     expert = film_expert(robot, spec.task, spec.seed, out / "bundle", options)
     row: dict[str, Any] = {"expert": expert.success, "expert_step": expert.success_step}
     truth = GroundTruth.load(out / "bundle")
+    bundle = load_bundle(out / "bundle") if video else None
+    t0 = time.perf_counter()
+    moved = truth.scene.get("moved_objects_m")
+    scene = episode_scene(spec.task, spec.seed, robot, bundle, moved)
+    row["collision_s"] = time.perf_counter() - t0
+
+    def check(method: str, joint_plan: Any, tool_plan: Any, T_base: Any = None) -> None:
+        """`{method}_collisions` of the row (`collisions.check_plan`), its time in `collision_s`."""
+        t = time.perf_counter()
+        target = robot if T_base is None else _cross_embodiment()
+        row[f"{method}_collisions"] = check_plan(target, joint_plan, tool_plan, scene, T_base)
+        row["collision_s"] += time.perf_counter() - t
+
     T_ht = T_hand_tcp(robot)
     tool = truth.tool
     stroke = robot.gripper_stroke_m(tool) or 1.0
@@ -113,11 +130,12 @@ def _episode(spec: EpisodeSpec) -> dict[str, Any]:
         if "oracle" in spec.methods:
             rep = replay_plan(robot, spec.task, spec.seed, plan, truth.q[0], T_ht)
             row.update(_replay_row("oracle", rep))
+            check("oracle", rep.joint_plan, plan)
         if "franka_oracle" in spec.methods:
-            row.update(_cross("franka_oracle", spec, plan))
+            row.update(_cross("franka_oracle", spec, plan, check))
     if not video:
         return row
-    bundle = load_bundle(out / "bundle")
+    assert bundle is not None
     base = perception_settings(robot.config.table("perception"))
     variants = {"tcidm": base, "paper": dataclasses.replace(base, solver="topk")}
     for method, settings in variants.items():
@@ -134,18 +152,23 @@ def _episode(spec: EpisodeSpec) -> dict[str, Any]:
         )
         row[f"{method}_err_deg"] = float(np.mean(_angle_deg(T, truth.T_base_tcp)))
         if cross:
-            row.update(_cross("franka_tcidm", spec, result.plan))
+            row.update(_cross("franka_tcidm", spec, result.plan, check))
         if method in spec.methods:
             q0 = bundle.q0 if bundle.q0 is not None else robot.home_q
             rep = replay_plan(robot, spec.task, spec.seed, result.plan, q0, T_ht)
             row.update(_replay_row(method, rep))
+            check(method, rep.joint_plan, result.plan)
     return row
 
 
-def _cross(method: str, spec: EpisodeSpec, plan: Any) -> dict[str, Any]:
+def _cross(method: str, spec: EpisodeSpec, plan: Any, check: Any) -> dict[str, Any]:
+    """The Franka's columns; `check(method, joint_plan, plan, T_world_base)` adds its check."""
+    from tcidm_core.metaworld.cross import T_world_base
     from tcidm_core.metaworld.cross_replay import cross_row, execute_cross
 
-    return cross_row(method, execute_cross(_cross_embodiment(), spec.task, spec.seed, plan))
+    ex = execute_cross(_cross_embodiment(), spec.task, spec.seed, plan)
+    check(method, ex.joint_plan, plan, T_world_base())
+    return cross_row(method, ex)
 
 
 def _replay_row(method: str, rep: Any) -> dict[str, Any]:

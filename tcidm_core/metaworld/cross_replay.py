@@ -102,6 +102,8 @@ class CrossExecution:
     TCP is the pads' midpoint with `PAD_TCP`, else the `tcp` site."""
     unreachable: int
     """Waypoints whose IK residual exceeded the embodiment's `[ik]` tolerances."""
+    joint_plan: JointPlan | None = None
+    """The executed joint plan (base frame of the arm at `T_world_base`)."""
 
 
 def execute_cross(
@@ -189,7 +191,12 @@ def _run(
             first = step
             break
     return CrossExecution(
-        first is not None, first, step, np.array(errors), int((~joint_plan.reachable).sum())
+        first is not None,
+        first,
+        step,
+        np.array(errors),
+        int((~joint_plan.reachable).sum()),
+        joint_plan,
     )
 
 

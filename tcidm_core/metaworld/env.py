@@ -28,6 +28,9 @@ CAMERAS = ("corner", "corner2", "corner3", "corner4", "topview", "behindGripper"
 FAR_M = 4.0
 """Depth beyond this (m) is invalid (0): the floor's far side and the sky."""
 HALF_TURN = np.diag([-1.0, -1.0, 1.0])
+NO_SITES = mujoco.MjvOption()
+NO_SITES.sitegroup[:] = 0
+"""Depth renders draw the geoms only."""
 
 
 def make_env(task: str, seed: int) -> Any:
@@ -81,8 +84,9 @@ class EnvCamera:
         return self._oriented(self.renderer.render())
 
     def depth_m(self, data: mujoco.MjData) -> np.ndarray:
-        """z-depth (m, float32), 0 where invalid (beyond `FAR_M`)."""
-        self.renderer.update_scene(data, camera=self._cam)
+        """z-depth (m, float32) of the geoms, 0 where invalid (beyond `FAR_M`); sites (the goal
+        marker, the fingertip dots) are markers, not surfaces a depth camera sees."""
+        self.renderer.update_scene(data, camera=self._cam, scene_option=NO_SITES)
         self.renderer.enable_depth_rendering()
         depth = self.renderer.render().astype(np.float32)
         self.renderer.disable_depth_rendering()

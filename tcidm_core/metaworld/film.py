@@ -36,6 +36,10 @@ from tcidm_core.render.ground_truth import GroundTruth
 from tcidm_core.render.relative_depth import RelativeDepth
 
 DEPTH_MODES = ("f0", "rel")
+ROBOT_ROOTS = ("base", "mocap")
+"""Meta-World's Sawyer: its arm on the pedestal and its mocap body."""
+MOVED_M = 0.005
+"""A scene body the expert's episode leaves this far (m) from where it started was moved."""
 HAND_BODY = "hand"
 """Meta-World's hand body, which its mocap weld moves; the TCP is fixed on it."""
 
@@ -107,8 +111,16 @@ def film_expert(
     frames: list[np.ndarray] = []
     poses, apertures, qs, steps, depths = [], [], [], [], []
 
+    start: dict[str, np.ndarray] = {}
+
     def record(step: int) -> None:
         mujoco.mj_forward(env.model, env.data)
+        if step == 0:
+            start.update(
+                xpos=env.data.xpos.copy(),
+                geom_xpos=env.data.geom_xpos.copy(),
+                geom_xmat=env.data.geom_xmat.copy(),
+            )
         if cam is not None:
             frames.append(cam.rgb(env.data))
             if step == 0 or options.depth == "rel":
@@ -131,6 +143,7 @@ def film_expert(
                 record(step)
             if truncated or (first is not None and step >= first + options.tail_steps):
                 break
+        moved = moved_object_points(env.model, start, env.data.xpos)
     finally:
         if cam is not None:
             cam.close()
@@ -158,6 +171,7 @@ def film_expert(
             "expert_success_step": run.success_step,
             "expert_steps": run.steps,
             "frame_steps": run.frame_steps.tolist(),
+            "moved_objects_m": moved.tolist(),
         },
         rel_scale=rel.scale if rel else None,
         rel_shift=rel.shift if rel else None,
@@ -180,6 +194,30 @@ def film_expert(
         )
         truth.save(stage / GT_FILENAME)
     return run
+
+
+def moved_object_points(
+    model: mujoco.MjModel, start: dict[str, np.ndarray], xpos_end: np.ndarray
+) -> np.ndarray:
+    """Frame-0 points (K, 3; world = base frame, m) of the scene bodies (not the Sawyer's) that
+    end `MOVED_M` or more from where they started (`start`: frame 0's `xpos`, `geom_xpos`,
+    `geom_xmat`): each of their geoms' centre and the 8 corners of its bounding box. They are
+    what the task grasps or pushes (the block, the button, the drawer), for the collision check."""
+    sawyer = {model.body(r).id for r in ROBOT_ROOTS}
+    roots = model.body_rootid
+    moved = [
+        b
+        for b in range(1, model.nbody)
+        if int(roots[b]) not in sawyer and np.linalg.norm(xpos_end[b] - start["xpos"][b]) >= MOVED_M
+    ]
+    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+    points = []
+    for g in np.flatnonzero(np.isin(model.geom_bodyid, moved)):
+        centre, half = model.geom_aabb[g, :3], model.geom_aabb[g, 3:]
+        local = np.vstack([centre, centre + signs * half])
+        R = start["geom_xmat"][g].reshape(3, 3)
+        points.append(start["geom_xpos"][g] + local @ R.T)
+    return np.concatenate(points) if points else np.zeros((0, 3))
 
 
 def _relative(options: FilmOptions, n: int, seed: int) -> RelativeDepth | None:

@@ -13,6 +13,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from tcidm_core.embodiment import Embodiment
+from tcidm_core.joint_plan import JointPlan
 from tcidm_core.metaworld.execute import Execution, execute_positions
 from tcidm_core.tool_plan import ToolPlan
 
@@ -29,6 +30,8 @@ class Replay:
     execution: Execution
     unreachable: int
     """Waypoints whose IK residual exceeded the `[ik]` tolerances."""
+    joint_plan: JointPlan | None = None
+    """The executed joint plan (its forward kinematics are the TCP targets)."""
 
 
 def replay_plan(
@@ -53,4 +56,4 @@ def replay_plan(
     execution = execute_positions(  # at the joint plan's times: retimed within the limits
         task, seed, joint_plan.times, p, closed, T_hand_tcp, max_steps, **controller
     )
-    return Replay(execution, int((~joint_plan.reachable).sum()))
+    return Replay(execution, int((~joint_plan.reachable).sum()), joint_plan)

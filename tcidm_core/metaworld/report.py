@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from tcidm_core.collision.summary import wp_cell
 from tcidm_core.metaworld.tasks import LEVELS, difficulty
 
 METHODS = ("expert", "oracle", "tcidm", "paper", "franka_oracle", "franka_tcidm")
@@ -22,10 +23,13 @@ def _rate(rows: list[dict[str, Any]], method: str) -> tuple[int, int]:
 
 
 def format_table(rows: list[dict[str, Any]], methods: tuple[str, ...]) -> str:
-    """Markdown: success per task (solved / episodes), per level and overall; TCP errors."""
+    """Markdown: success per task (solved / episodes), per level and overall; TCP errors; the
+    colliding waypoints of each executed method's joint plans / waypoints checked (0: none)."""
     shown = [m for m in METHODS if m in methods]
     errs = [m for m in VIDEO_METHODS if m in methods or f"franka_{m}" in methods]
-    head = ["task", "level", *shown, *[f"{m} TCP err cm / deg" for m in errs]]
+    checked = [m for m in shown if m != "expert"]
+    wp = [f"collision wp ({' / '.join(checked)})"] if checked else []
+    head = ["task", "level", *shown, *[f"{m} TCP err cm / deg" for m in errs], *wp]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
 
     def line(name: str, level: str, group: list[dict[str, Any]]) -> str:
@@ -37,6 +41,10 @@ def format_table(rows: list[dict[str, Any]], methods: tuple[str, ...]) -> str:
             e = [r[f"{m}_err_cm"] for r in group if f"{m}_err_cm" in r]
             d = [r[f"{m}_err_deg"] for r in group if f"{m}_err_deg" in r]
             cells.append(f"{np.mean(e):.2f} / {np.mean(d):.1f}" if e else "-")
+        if checked:
+            cells.append(
+                " / ".join(wp_cell(r.get(f"{m}_collisions") for r in group) for m in checked)
+            )
         return "| " + " | ".join(cells) + " |"
 
     tasks = sorted({r["task"] for r in rows}, key=lambda t: (LEVELS.index(difficulty(t)), t))
