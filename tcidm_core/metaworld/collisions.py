@@ -7,7 +7,7 @@ Meta-World's table is not the core's: its box and retaining walls are read from 
 model (`table_boxes`, world frame = the Sawyer's base frame, m). The task's objects are what the
 plan grasps or pushes: Meta-World's `_get_pos_objects` after the seed's reset (the block, the
 drawer handle, the button's tip) and the frame-0 geoms of the bodies the filmed expert moved
-(`film.moved_object_points`: the whole button, the drawer); the frame-0 voxels within
+(`film.moved_object_points`: the whole button, the drawer, the door); the frame-0 voxels within
 `[collision].object_radius_m` of them are the grasped object, whose contacts with the effector
 are counted (`allow.GRASP`), not flagged (an arm link in it still is).
 The Franka's plans (`cross.py`) are checked in its base frame at `T_world_base`, against the

@@ -40,6 +40,8 @@ ROBOT_ROOTS = ("base", "mocap")
 """Meta-World's Sawyer: its arm on the pedestal and its mocap body."""
 MOVED_M = 0.005
 """A scene body the expert's episode leaves this far (m) from where it started was moved."""
+GRID_M = 0.05
+"""Spacing (m) of the points over a moved body's geoms: below `[collision].object_radius_m`."""
 HAND_BODY = "hand"
 """Meta-World's hand body, which its mocap weld moves; the TCP is fixed on it."""
 
@@ -201,8 +203,9 @@ def moved_object_points(
 ) -> np.ndarray:
     """Frame-0 points (K, 3; world = base frame, m) of the scene bodies (not the Sawyer's) that
     end `MOVED_M` or more from where they started (`start`: frame 0's `xpos`, `geom_xpos`,
-    `geom_xmat`): each of their geoms' centre and the 8 corners of its bounding box. They are
-    what the task grasps or pushes (the block, the button, the drawer), for the collision check."""
+    `geom_xmat`): a grid at most `GRID_M` apart over each of their geoms' bounding box, corners
+    included. They are what the task grasps or pushes (the block, the button, the door), for the
+    collision check."""
     sawyer = {model.body(r).id for r in ROBOT_ROOTS}
     roots = model.body_rootid
     moved = [
@@ -210,11 +213,11 @@ def moved_object_points(
         for b in range(1, model.nbody)
         if int(roots[b]) not in sawyer and np.linalg.norm(xpos_end[b] - start["xpos"][b]) >= MOVED_M
     ]
-    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
     points = []
     for g in np.flatnonzero(np.isin(model.geom_bodyid, moved)):
         centre, half = model.geom_aabb[g, :3], model.geom_aabb[g, 3:]
-        local = np.vstack([centre, centre + signs * half])
+        axes = [np.linspace(-h, h, int(np.ceil(2 * h / GRID_M)) + 1) for h in half]
+        local = centre + np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
         R = start["geom_xmat"][g].reshape(3, 3)
         points.append(start["geom_xpos"][g] + local @ R.T)
     return np.concatenate(points) if points else np.zeros((0, 3))
