@@ -147,3 +147,30 @@ def test_mediapipe_finds_the_rendered_hand_and_the_robot_hand_closes_when_it_clo
     n = len(closure)
     # The human hand is open for the first third of the clip and closed for the last third.
     assert closure[-n // 3 :].mean() > closure[: n // 4].mean() + 0.15
+
+
+@pytest.mark.parametrize("seed", [0, 7])
+def test_mediapipe_detects_the_rendered_right_hand_at_frame_0_of_the_ball_clip(
+    seed: int, tmp_path: Path
+) -> None:
+    """Frame 0 seeds the wrist track (PnP of the landmarks + depth): the hand must be found
+    there. Only with the optional `hand` extra (`./run setup-hand`); skipped cleanly without it."""
+    pytest.importorskip("mediapipe", exc_type=ImportError)
+    if not hand_landmarker.default_task_path().is_file():
+        pytest.skip("no hand landmarker .task file (run ./run setup-hand)")
+    import cv2
+
+    from tcidm_core.demos.hand_tasks import render_hand_bundle
+
+    bundle = render_hand_bundle("ball", tmp_path / "b", 640, 480, seed)
+    rgb = cv2.cvtColor(cv2.imread(str(bundle / "frames" / "000000.png")), cv2.COLOR_BGR2RGB)
+    landmarker = hand_landmarker.HandLandmarker()
+    try:
+        det = landmarker.detect(rgb)
+    finally:
+        landmarker.close()
+    assert det is not None and det.handedness == "right"
+    with np.load(bundle / "ground_truth.npz", allow_pickle=False) as gt:
+        kp_gt = gt["keypoints"][0]
+    kp = hand_landmarker.keypoints_in_wrist_frame(det.world_m, "right")
+    assert np.linalg.norm(kp - kp_gt, axis=-1).mean() < 0.05  # m

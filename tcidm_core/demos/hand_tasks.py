@@ -24,6 +24,7 @@ import numpy as np
 
 from tcidm_core.bundle_writer import BundleMeta, BundleWriter
 from tcidm_core.camera import PinholeCamera
+from tcidm_core.demos.hand_look import HandLook, apply_look, sample_look
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.errors import ConfigError
 from tcidm_core.hands import human
@@ -77,7 +78,7 @@ def hand_task(name: str) -> HandTask:
             Keyframe(2.6, _pose(R, [0.5, y + 0.12, z]), 0.1),
             Keyframe(3.2, _pose(R, [0.5, y + 0.14, z + 0.04]), 0.1),
         )
-        return HandTask("ball", keys, (0.85, -0.38, 0.42), (0.5, -0.03, 0.2), "hit the ball")
+        return HandTask("ball", keys, (0.78, -0.66, 0.46), (0.5, -0.08, 0.2), "hit the ball")
     if name == "cloth":
         # Fingers pointing down onto the cloth, palm facing the robot (-x): closing the fingers
         # scrapes the cloth towards the palm, then the hand pulls it back.
@@ -94,20 +95,31 @@ def hand_task(name: str) -> HandTask:
     raise ConfigError(f"hand task {name!r}; valid: {list(TASKS)}")
 
 
+REST_THUMB = np.deg2rad([35.0, 10.0, 10.0, 15.0])
+"""Relaxed thumb (rad): opposition, CMC, MCP, IP flexion (resting in front of the index's side
+rather than splayed flat in the palm plane). The fingers start flat: a relaxed curl (closure
+0.12) cost the cloth grasp (ground-truth keypoints, seed 101: 1.1 cm moved instead of 3.4 cm)."""
+
+
+def task_poses(task: HandTask) -> human.HandPoses:
+    """The scripted hand poses, one per video frame (`FPS`)."""
+    c = np.repeat(sample_keyframes(task.keyframes, FPS)[2][:, None], 5, axis=1)
+    c[:, 0] *= 0.8  # the thumb closes a little less
+    poses = human.poses_from_closure(c, HAND_LENGTH_M, abduction=0.1)
+    return human.HandPoses(poses.fingers, np.maximum(poses.thumb, REST_THUMB), poses.hand_length_m)
+
+
 def scripted_motion(task: HandTask) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """times (N,), T_base_tcp (N, 4, 4) of the palm, keypoints (N, 21, 3) in the wrist frame."""
-    times, T, closure = sample_keyframes(task.keyframes, FPS)
-    c = np.repeat(closure[:, None], 5, axis=1)
-    c[:, 0] *= 0.8  # the thumb closes a little less
-    kp = human.keypoints(human.poses_from_closure(c, HAND_LENGTH_M, abduction=0.1))
-    return times, T, kp
+    times, T, _ = sample_keyframes(task.keyframes, FPS)
+    return times, T, human.keypoints(task_poses(task))
 
 
 # ---------------------------------------------------------------------------- scene objects
 def add_task_objects(spec: mujoco.MjSpec, task: str) -> None:
     """The ball on its stand, or the cloth on the table (both simulated); a grey-blue table top
     (the default wood colour is close to skin, which the hand-region tracker segments)."""
-    spec.geom("table").rgba = [0.42, 0.46, 0.52, 1.0]
+    spec.geom("table").rgba = [0.42, 0.46, 0.52, 1.0]  # the render's `apply_look` varies it
     world = spec.worldbody
     if task == "ball":
         stand_h = BALL_POS[2] - BALL_RADIUS_M - 0.012
@@ -158,20 +170,27 @@ def _is_object_joint(name: str) -> bool:
     return name == "ball_free" or name.startswith("cloth/")
 
 
-def _camera(task: HandTask, width: int, height: int) -> PinholeCamera:
-    return PinholeCamera.look_at(
-        width, height, 50.0, np.array(task.camera_eye), np.array(task.camera_target)
-    )
+def plan_camera(task: HandTask, look: HandLook, width: int, height: int) -> PinholeCamera:
+    """The plan video's camera: the task's framing moved by the look's offsets (m, degrees)."""
+    eye = np.add(task.camera_eye, look.eye_offset_m)
+    target = np.add(task.camera_target, look.target_offset_m)
+    return PinholeCamera.look_at(width, height, look.fovy_deg, eye, target)
 
 
-def render_hand_bundle(task_name: str, out: Path, width: int = 320, height: int = 240) -> Path:
-    """Render the human hand doing `task_name` into a plan bundle folder `out`."""
+def render_hand_bundle(
+    task_name: str, out: Path, width: int = 320, height: int = 240, seed: int = 0
+) -> Path:
+    """Render the human hand doing `task_name` into a plan bundle folder `out`; the scene seed
+    `seed` draws the skin tone, colours, lights and camera (`hand_look.sample_look`)."""
     task = hand_task(task_name)
+    look = sample_look(seed)
     times, T_tcp, kp = scripted_motion(task)
-    spec = compose_scene(human_hand_spec(HAND_LENGTH_M), cameras=())
+    spec = compose_scene(human_hand_spec(HAND_LENGTH_M, skin_rgb=look.skin_rgb), cameras=())
     add_task_objects(spec, task_name)
-    camera = _camera(task, width, height)
+    camera = plan_camera(task, look, width, height)
     camera.add_to_spec(spec, PLAN_CAMERA)
+    target = np.add(task.camera_target, look.target_offset_m)
+    apply_look(spec, look, camera.T_base_camera[:3, 3], target)
     spec.visual.global_.offwidth = max(width, 640)
     spec.visual.global_.offheight = max(height, 480)
     spec.visual.quality.shadowsize = 2048  # software GL: smaller shadow maps, no multisampling
@@ -183,11 +202,7 @@ def render_hand_bundle(task_name: str, out: Path, width: int = 320, height: int 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     writer = BundleWriter(out, FPS, camera, png_frames=True, json_indent=1)
-    poses = human.poses_from_closure(
-        np.repeat(sample_keyframes(task.keyframes, FPS)[2][:, None], 5, axis=1) * [0.8, 1, 1, 1, 1],
-        HAND_LENGTH_M,
-        abduction=0.1,
-    )
+    poses = task_poses(task)
     sites = keypoint_sites(model)
     hand_joints = [j for j in range(model.njnt) if not _is_object_joint(model.joint(j).name)]
     hand_dofs = np.array([model.jnt_dofadr[j] for j in hand_joints], dtype=int)
@@ -267,10 +282,12 @@ def run_hand_task(
     height: int = 240,
     keypoints: str = "auto",
     video: bool = False,
+    seed: int = 0,
 ) -> dict[str, Any]:
-    """Render, perceive, retarget, execute; the report says whether the object moved."""
+    """Render (scene seed `seed`), perceive, retarget, execute; the report says whether the
+    object moved."""
     out = Path(out)
-    bundle = render_hand_bundle(task_name, out / "bundle", width, height)
+    bundle = render_hand_bundle(task_name, out / "bundle", width, height, seed)
     plan, perception = perceive_hand(bundle, keypoints)
     with np.load(bundle / "ground_truth.npz", allow_pickle=False) as gt:
         T_gt = gt["T_base_tcp"]
@@ -291,6 +308,7 @@ def run_hand_task(
     need = 0.05 if task_name == "ball" else 0.03
     report = {
         "task": task_name,
+        "seed": seed,
         "embodiment": embodiment.name,
         "perception": perception,
         "wrist_err_mm": {

@@ -65,10 +65,14 @@ def cmd_hand_demo(args: argparse.Namespace, registry: Registry) -> int:
     embodiment = registry.create(args.embodiment, overrides=list(args.set or []))
     width, height = parse_size(args.size)
     report = run_hand_task(
-        embodiment, args.task, Path(args.out), width, height, args.keypoints, not args.no_video
-    )
+        embodiment, args.task, Path(args.out), width, height, args.keypoints, not args.no_video,
+        args.seed,
+    )  # fmt: skip
     p = report["perception"]
-    print(f"tcidm hand-demo: {args.task} on {embodiment.name} ({width}x{height} human-hand video)")
+    print(
+        f"tcidm hand-demo: {args.task} on {embodiment.name} ({width}x{height} human-hand video, "
+        f"scene seed {args.seed})"
+    )
     print(
         f"  perception  wrist {p['frames']} frames, {p['track_ms_per_frame']:.1f} ms/frame, "
         f"error mean {report['wrist_err_mm']['mean']:.0f} mm; keypoints: {p['keypoint_source']}"
@@ -98,5 +102,8 @@ def add_hand_demo_parser(sub: Any) -> None:
         "--keypoints", choices=["auto", "mediapipe", "ground_truth"], default="auto",
         help="auto: MediaPipe when installed (./run setup-hand), else the render's ground truth",
     )  # fmt: skip
+    p.add_argument(
+        "--seed", type=int, default=0, help="scene seed: skin tone, colours, lights, camera"
+    )
     p.add_argument("--out", default="tcidm_out/hand_demo")
     p.add_argument("--no-video", action="store_true", help="skip execution.mp4")
