@@ -132,8 +132,10 @@ class HandLandmarker:
         lm = result.hand_landmarks[0]
         world = result.hand_world_landmarks[0]
         cat = result.handedness[0][0]
-        # MediaPipe labels hands as seen in a mirrored (selfie) image; the plan video is not.
-        label: Literal["left", "right"] = "left" if cat.category_name == "Right" else "right"
+        # The label is the person's hand in the image as given (the Tasks API no longer assumes a
+        # mirrored selfie image): a rendered right hand is "Right", and its world landmarks fit a
+        # right hand (22 mm) rather than a left one (60 mm); tests/test_hand_perception.py.
+        label: Literal["left", "right"] = "right" if cat.category_name == "Right" else "left"
         return HandDetection(
             image_px=np.array([[p.x * w, p.y * h] for p in lm]),
             world_m=np.array([[p.x, p.y, p.z] for p in world]),

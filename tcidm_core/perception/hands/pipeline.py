@@ -42,6 +42,15 @@ SURFACE_TO_JOINT_M = 0.008
 """Keypoints are joint centres; the depth map sees the skin in front of them (about half a finger)."""
 
 
+PNP_REFINE_IDS = np.arange(5, 21)
+"""Landmarks the frame-0 PnP is refined on: the four fingers, MCP to tip. A detector's wrist
+and thumb-base landmarks lie in the blend of palm and forearm and are its least sure
+(MediaPipe on the rendered clips, 640x480: wrist about 20 px off along the palm, thumb 20-80
+px, fingers 2-5 px). The first solve takes all 21 (the fingers alone can flip a flat hand's
+pose); refined on the fingers the frame-0 palm TCP is 49 mm off on average instead of 87 mm
+(8 clips of seeds 0-3)."""
+
+
 def tcp0_from_landmarks(
     image_px: np.ndarray,
     keypoints_wrist_m: np.ndarray,
@@ -51,9 +60,10 @@ def tcp0_from_landmarks(
     """Frame-0 palm TCP (4x4, base) from 21 landmark pixels, the same keypoints in the wrist
     frame (m), and the metric depth map.
 
-    PnP (SQPnP, then Levenberg-Marquardt) of the wrist-frame keypoints against their pixels gives
-    the hand's rotation and a translation whose range follows the hand's metric size; the range
-    is then corrected by the depth of the keypoints the depth map confirms (within 3 cm of the
+    PnP of the keypoints against their pixels (SQPnP on all, then Levenberg-Marquardt on
+    `PNP_REFINE_IDS`) gives the hand's rotation and a translation whose range
+    follows its metric size; the range is then corrected by the depth of the keypoints the
+    depth map confirms (within 3 cm of the
     PnP solution, and of those the ones that see farthest: an occluded keypoint sees a finger in
     front of it), scaled along the wrist's viewing ray so that the projection is kept."""
     obj = np.ascontiguousarray(keypoints_wrist_m, dtype=np.float64).reshape(21, 1, 3)
@@ -61,9 +71,11 @@ def tcp0_from_landmarks(
     K = np.asarray(camera.K, dtype=np.float64)
     ok, rvec, tvec = cv2.solvePnP(obj, img, K, None, flags=cv2.SOLVEPNP_SQPNP)
     if ok:
+        f = PNP_REFINE_IDS
         ok, rvec, tvec = cv2.solvePnP(
-            obj, img, K, None, rvec, tvec, useExtrinsicGuess=True, flags=cv2.SOLVEPNP_ITERATIVE
-        )
+            np.ascontiguousarray(obj[f]), np.ascontiguousarray(img[f]), K, None, rvec, tvec,
+            useExtrinsicGuess=True, flags=cv2.SOLVEPNP_ITERATIVE,
+        )  # fmt: skip
     if not ok:
         raise ToolNotVisibleError("frame 0: no hand pose fits the 21 landmarks (PnP failed)")
     T_cam_wrist = np.eye(4)
