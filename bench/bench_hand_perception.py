@@ -101,7 +101,7 @@ def main() -> None:
         for task in tasks:
             for seed in seeds:
                 res = {}
-                for source in ("mediapipe", "ground_truth"):
+                for source in ("mediapipe", "oracle"):
                     try:
                         r = run_hand_task(
                             registry.create(hand), task, out / f"run_{hand}_{task}_{seed}_{source}",
@@ -115,7 +115,7 @@ def main() -> None:
                 rows.append({"task": task, "hand": hand, "seed": seed, "size": f"{w}x{h}", **res})
                 print(
                     f"run {task:6} {hand:14} seed {seed:3d} {w}x{h}: mediapipe {res['mediapipe']}"
-                    f" | oracle {res['ground_truth']}",
+                    f" | oracle {res['oracle']}",
                     flush=True,
                 )
     out.mkdir(parents=True, exist_ok=True)

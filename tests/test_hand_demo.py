@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +19,7 @@ def test_ball_hit_demo_moves_the_ball_from_a_human_hand_video(tmp_path: Path) ->
     # 640x480: the plan camera looks along the swipe (the back of the hand towards it, for a
     # detector), so the hand recedes; at 320x240 the wrist tracker drifts to about 100 mm.
     robot = load_registry().create("inspire_rh56")
-    report = run_hand_task(robot, "ball", tmp_path, 640, 480, keypoints="ground_truth")
+    report = run_hand_task(robot, "ball", tmp_path, 640, 480, keypoints="oracle")
     assert report["perception"]["frames"] > 60
     assert report["wrist_err_mm"]["mean"] < 80.0
     assert report["object_moved_m"] >= 0.05 and report["success"]
@@ -59,7 +60,7 @@ def test_frame0_wrist_pose_comes_from_the_landmarks_and_depth_not_from_meta(
 
 
 def test_rendered_hand_is_skin_segmented_and_tcidm_run_retargets_it(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
     bundle = render_hand_bundle("ball", tmp_path / "b", 160, 120)
     gt = np.load(bundle / "ground_truth.npz", allow_pickle=False)
@@ -77,14 +78,22 @@ def test_rendered_hand_is_skin_segmented_and_tcidm_run_retargets_it(
     depth0 = np.load(bundle / "depth0.npy")
     assert 0.1 < (depth0 == 0).mean() < 0.6 and 0.2 < depth0[depth0 > 0].min() < 1.0
     assert depth0.max() < 10.0
-    # `tcidm run` recognises a human-hand bundle (keypoints from its ground truth here).
+    # `tcidm run` recognises a human-hand bundle (keypoints from its ground truth here, asked for).
     from tcidm_core.cli import main
     from tcidm_core.tool_plan import ToolPlan
 
     monkeypatch.setenv("TCIDM_HAND_TASK", str(tmp_path / "no.task"))
     out = tmp_path / "run"
     args = ["run", str(bundle), "--embodiment", "brainco_revo2", "--set", "mount.base=float"]
-    assert main([*args, "--out", str(out)]) == 0
+    # MediaPipe is the default; without it (no .task here) the run says what to do, one line.
+    assert main([*args, "--out", str(tmp_path / "run_mediapipe")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--keypoints oracle" in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "run_mediapipe").exists()
+    assert main([*args, "--keypoints", "oracle", "--out", str(out)]) == 0
+    report = json.loads((out / "report.json").read_text())
+    assert report["perception"]["keypoint_source"] == "oracle"
+    assert any("ORACLE" in w for w in report["perception"]["warnings"])
     plan = ToolPlan.load(out / "tool_plan.json")
     assert plan.tools[0].effector.type == "hand" and plan.n_frames == len(gt["times"])
     with np.load(out / "joint_plan.npz", allow_pickle=False) as jp:
@@ -108,7 +117,7 @@ def test_cloth_pull_demo_displaces_the_cloth_from_a_640x480_video(
     hand: str, tmp_path: Path
 ) -> None:
     robot = load_registry().create(hand)
-    report = run_hand_task(robot, "cloth", tmp_path, 640, 480, keypoints="ground_truth")
+    report = run_hand_task(robot, "cloth", tmp_path, 640, 480, keypoints="oracle")
     assert report["wrist_err_mm"]["mean"] < 30.0
     assert report["ik_unreachable"] <= 3
     assert report["object_moved_m"] >= 0.03 and report["success"]

@@ -42,7 +42,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         from tcidm_core.perception.hands.pipeline import is_hand_bundle, run_hand_bundle
 
         if is_bundle(source) and is_hand_bundle(source):
-            joint_plan, perception = run_hand_bundle(source, embodiment, stage)
+            joint_plan, perception = run_hand_bundle(source, embodiment, stage, args.keypoints)
             report = {**ik_report(embodiment, joint_plan), **perception}
             report["collisions"] = check_for_report(embodiment, joint_plan)
         elif is_bundle(source):
@@ -117,6 +117,10 @@ def add_parsers(sub: Any, runner: Callable[[list[str]], Any]) -> None:
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--q0", help="measured joint state at frame 0, a JSON list (rad)")
     p.add_argument("--sim", action="store_true", help="also replay in MuJoCo (execution.mp4)")
+    p.add_argument(
+        "--keypoints", choices=["mediapipe", "oracle"], default="mediapipe",
+        help="human-hand bundles: MediaPipe keypoints, or oracle (a render's ground truth)",
+    )  # fmt: skip
     add_collision_flag(p)
     p.set_defaults(func=cmd_run)
 

@@ -8,7 +8,7 @@ Two tasks, each a scripted human motion (palm-centre TCP keyframes, finger closu
 `render_hand_bundle` writes a plan bundle (`tcidm_core.bundle_writer`: video.mp4, frames/*.png,
 depth0.npy, meta.json with `"embodiment": "human_hand"`; and ground_truth.npz);
 `perception.hand_pipeline.perceive_hand` recovers the wrist TCP trajectory and keypoints
-(MediaPipe when installed, else the bundle's ground truth, reported as such); `run_hand_task`
+(MediaPipe by default; `keypoints="oracle"`: the bundle's ground truth, labelled); `run_hand_task`
 retargets and executes in MuJoCo.
 """
 
@@ -294,7 +294,7 @@ def run_hand_task(
     out: Path,
     width: int = 320,
     height: int = 240,
-    keypoints: str = "auto",
+    keypoints: str = "mediapipe",
     video: bool = False,
     seed: int = 0,
 ) -> dict[str, Any]:

@@ -78,7 +78,12 @@ def cmd_hand_demo(args: argparse.Namespace, registry: Registry) -> int:
     )
     print(
         f"  perception  wrist {p['frames']} frames, {p['track_ms_per_frame']:.1f} ms/frame, "
-        f"error mean {report['wrist_err_mm']['mean']:.0f} mm; keypoints: {p['keypoint_source']}"
+        f"error mean {report['wrist_err_mm']['mean']:.0f} mm; keypoints: "
+        + (
+            "ORACLE (the render's ground truth)"
+            if p["keypoint_source"] == "oracle"
+            else "MediaPipe"
+        )
         + (f" ({p['keypoint_err_mm']:.1f} mm)" if p["keypoint_err_mm"] is not None else "")
     )
     print(
@@ -104,8 +109,8 @@ def add_hand_demo_parser(sub: Any) -> None:
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a config key")
     p.add_argument("--size", default="640x480", help="plan video size WxH")
     p.add_argument(
-        "--keypoints", choices=["auto", "mediapipe", "ground_truth"], default="auto",
-        help="auto: MediaPipe when installed (./run setup-hand), else the render's ground truth",
+        "--keypoints", choices=["mediapipe", "oracle"], default="mediapipe",
+        help="MediaPipe keypoints (installed by ./run), or oracle: the render's ground truth",
     )  # fmt: skip
     p.add_argument(
         "--seed", type=int, default=0, help="scene seed: skin tone, colours, lights, camera"

@@ -25,7 +25,10 @@ from tcidm_core.perception.bundle import load_bundle
 from tcidm_core.perception.tracking.hand_track import track_hand_region
 from tcidm_core.tool_plan import ToolPlan
 
-KEYPOINT_SOURCES = ("auto", "mediapipe", "ground_truth")
+KEYPOINT_SOURCES = ("mediapipe", "oracle")
+"""Where hand keypoints come from: perceived by MediaPipe (the default), or `oracle`, the
+bundle's ground truth (rendered bundles only), which every output labels as such."""
+ORACLE_WARNING = "ORACLE hand keypoints: the bundle's ground truth, not perceived"
 
 
 def mediapipe_available() -> bool:
@@ -95,11 +98,16 @@ def tcp0_from_landmarks(
     return camera.T_base_camera @ T_cam_wrist @ human.T_WRIST_TCP
 
 
-def perceive_hand(bundle: Path, keypoints: str = "auto") -> tuple[ToolPlan, dict[str, Any]]:
-    """Bundle -> ToolPlan with one tool `hand`; `keypoints` in `KEYPOINT_SOURCES` ("auto":
-    MediaPipe when installed with its `.task` file, else the bundle's ground truth)."""
+def perceive_hand(bundle: Path, keypoints: str = "mediapipe") -> tuple[ToolPlan, dict[str, Any]]:
+    """Bundle -> ToolPlan with one tool `hand`; `keypoints` in `KEYPOINT_SOURCES`: perceived by
+    MediaPipe (its `.task` file built by `./run`), or `oracle` (the bundle's ground truth)."""
     if keypoints not in KEYPOINT_SOURCES:
         raise ConfigError(f"keypoints: {keypoints!r}; valid: {list(KEYPOINT_SOURCES)}")
+    if keypoints == "mediapipe" and not mediapipe_available():
+        raise MissingDependencyError(
+            "hand keypoints: the MediaPipe hand landmarker is not installed (./run installs it; "
+            "by hand: ./run setup-hand); --keypoints oracle reads a rendered bundle's ground truth"
+        )
     bundle = Path(bundle)
     loaded = load_bundle(bundle)  # every meta.json field, the video and depth0 checked
     frames = loaded.frames
@@ -109,8 +117,6 @@ def perceive_hand(bundle: Path, keypoints: str = "auto") -> tuple[ToolPlan, dict
     handedness = meta.get("handedness", "right")
     gt_path = bundle / "ground_truth.npz"
     source = keypoints
-    if source == "auto":
-        source = "mediapipe" if mediapipe_available() or not gt_path.is_file() else "ground_truth"
     kp_gt = None
     if gt_path.is_file():
         with np.load(gt_path, allow_pickle=False) as gt:
@@ -120,9 +126,9 @@ def perceive_hand(bundle: Path, keypoints: str = "auto") -> tuple[ToolPlan, dict
     if source == "mediapipe":
         kp, detected, first_px = _mediapipe_keypoints(frames, handedness)
     elif kp_gt is None:
-        raise MissingDependencyError(
-            f"{bundle}: no ground_truth.npz and no hand keypoint detector; install the MediaPipe "
-            "hand landmarker with ./run setup-hand"
+        raise BundleError(
+            f"{bundle}: --keypoints oracle needs the bundle's ground_truth.npz (a rendered bundle); "
+            "without it use --keypoints mediapipe"
         )
     else:
         kp = kp_gt
@@ -191,13 +197,16 @@ def is_hand_bundle(folder: Path) -> bool:
     return read_meta(Path(folder)).get("embodiment") == "human_hand"
 
 
-def run_hand_bundle(folder: Path, embodiment: Any, stage: Path) -> tuple[Any, dict[str, Any]]:
-    """`tcidm run` on a human-hand bundle: perceive, retarget + IK, write the plans."""
-    plan, report = perceive_hand(Path(folder))
+def run_hand_bundle(
+    folder: Path, embodiment: Any, stage: Path, keypoints: str = "mediapipe"
+) -> tuple[Any, dict[str, Any]]:
+    """`tcidm run` on a human-hand bundle: perceive (`keypoints` as in `perceive_hand`),
+    retarget + IK, write the plans."""
+    plan, report = perceive_hand(Path(folder), keypoints)
     joint_plan = embodiment.solve(plan)
     plan.save(stage / "tool_plan.json")
     joint_plan.save(stage / "joint_plan.npz")
     report = {**report, "ms_per_frame": report["track_ms_per_frame"], "warnings": []}
-    if report["keypoint_source"] == "ground_truth":
-        report["warnings"].append("hand keypoints from the bundle's ground truth (no MediaPipe)")
+    if report["keypoint_source"] == "oracle":
+        report["warnings"].append(ORACLE_WARNING)
     return joint_plan, {"perception": report}
