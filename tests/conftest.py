@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
-import pytest
-from ik_robots import ArmIKRobot, build_bare_panda
+os.environ.setdefault("MUJOCO_GL", "egl")  # before any test module imports MuJoCo (offscreen)
+
+import pytest  # noqa: E402
+from ik_robots import ArmIKRobot, build_bare_panda  # noqa: E402
 
 
 def build_panda_ik_robot(tmp_dir: Path) -> ArmIKRobot:

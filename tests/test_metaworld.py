@@ -119,3 +119,33 @@ def test_oracle_replay_of_an_easy_task_succeeds(robot, tmp_path) -> None:  # typ
     result = replay_plan(robot, "drawer-close-v3", 0, plan, truth.q[0], T_hand_tcp(robot))
     assert result.execution.success
     assert result.execution.tcp_err_m.mean() < 0.05  # 3.6 cm measured (pushing the drawer)
+
+
+def test_the_held_orientation_keeps_the_wrist_from_the_video(robot, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """Meta-World's mocap holds the Sawyer's hand orientation and the plugin declares it
+    (`[perception] hold_orientation_sd_deg`); from a reach video (frame-0 depth only) the arm
+    fit then places the TCP better than with a free wrist (2026-12-24, seed 5 at 240 px:
+    0.97 cm / 3.8 deg held, 2.29 cm / 6.8 deg free)."""
+    import dataclasses
+
+    from tcidm_core.geometry import pose_errors
+    from tcidm_core.metaworld.film import FilmOptions, film_expert
+    from tcidm_core.perception.bundle import load_bundle
+    from tcidm_core.perception.pipeline import perceive
+    from tcidm_core.perception.settings import perception_settings
+    from tcidm_core.render.ground_truth import GroundTruth
+
+    options = FilmOptions(camera="corner", width=240, height=240, depth="f0")
+    film_expert(robot, "reach-v3", 5, tmp_path / "b", options)
+    truth = GroundTruth.load(tmp_path / "b")
+    settings = perception_settings(robot.config.table("perception"))
+    assert settings.hold_orientation_sd_deg > 0
+    errors = {}
+    for hold in (settings.hold_orientation_sd_deg, 0.0):
+        run = dataclasses.replace(settings, hold_orientation_sd_deg=hold)
+        plan = perceive(load_bundle(tmp_path / "b"), robot, run).plan.tools[0]
+        dp, dr = pose_errors(plan.T_base_tcp, truth.T_base_tcp)
+        errors[hold > 0] = (100 * dp.mean(), np.degrees(dr).mean(), np.degrees(dr).max())
+    (held_cm, held_deg, held_max), (free_cm, free_deg, _) = errors[True], errors[False]
+    assert held_cm < 1.5 and held_deg < 5.0 and held_max < 8.0, errors
+    assert held_cm < 0.75 * free_cm and held_deg < 0.75 * free_deg, errors

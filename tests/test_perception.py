@@ -463,6 +463,17 @@ def test_unknown_tracker_backend_names_the_valid_ones(bundle_dir: Path, franka: 
         perceive(load_bundle(bundle_dir), franka, PerceptionSettings(tracker="tapir"))
 
 
+def test_a_held_orientation_out_of_range_is_refused() -> None:
+    from tcidm_core.errors import ConfigError
+    from tcidm_core.perception.settings import perception_settings
+
+    with pytest.raises(ConfigError, match=r"hold_orientation_sd_deg: expected .* >= 0, got -1"):
+        perception_settings({"hold_orientation_sd_deg": -1.0})
+    with pytest.raises(ConfigError, match=r"hold_orientation_sd_deg: 120\.0; expected .*\[0, 90\]"):
+        perception_settings({"hold_orientation_sd_deg": 120.0})
+    assert perception_settings({"hold_orientation_sd_deg": 3}).hold_orientation_sd_deg == 3
+
+
 def test_bench_plots_the_condition_that_ran(franka: Embodiment, tmp_path: Path) -> None:
     """Without the 1 % flicker condition the plot is of the first condition run, and says so."""
     from tcidm_core.bench.perception import run

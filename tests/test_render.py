@@ -333,3 +333,23 @@ def test_training_expert_closes_in_the_air_and_dwells_open_at_the_place(
     assert aperture[times > times[-1] - 1.0].min() == pytest.approx(1.0)  # opened, then rises
     plain = expert_motion(franka, streams(seed)["task"], RenderOptions(seed=seed)).tool_plan
     assert times[-1] == pytest.approx(plain.times[-1] + 1.5 + task.release_dwell_s, abs=0.04)
+
+
+def test_offscreen_rendering_needs_no_mujoco_gl_without_a_display() -> None:
+    """`import tcidm_core` picks MuJoCo's EGL backend when there is no display and the user chose
+    none (a bare `tcidm bench metaworld` lost every Ray worker to a GL error before)."""
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY")}
+    env.pop("WAYLAND_DISPLAY", None)
+    code = (
+        "import tcidm_core, mujoco, os\n"
+        "m = mujoco.MjModel.from_xml_string('<mujoco><worldbody><geom size=\"1\"/>"
+        "</worldbody></mujoco>')\n"
+        "mujoco.Renderer(m, 16, 16)\n"
+        "print(os.environ['MUJOCO_GL'])\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.returncode == 0 and out.stdout.strip() == "egl", out.stderr[-500:]

@@ -42,6 +42,7 @@ from tcidm_core.perception.settings import (
     perception_settings,
 )
 from tcidm_core.perception.solve.arm_depth import ArmDepthFit
+from tcidm_core.perception.solve.arm_options import ArmOptions
 from tcidm_core.perception.solve.arm_silhouette import ArmSilhouetteRefiner
 from tcidm_core.perception.solve.depth_term import DepthMeasurement
 from tcidm_core.perception.solve.silhouette import SilhouetteRefiner
@@ -224,6 +225,10 @@ def perceive(
                 "silhouette is fitted instead"
             )
         else:
+            hold = settings.hold_orientation_sd_deg
+            arm_options = ArmOptions(
+                hold_rotation_sd_rad=float(np.radians(hold)) if hold > 0 else None
+            )
             for tool, tr in trackers.items():
                 arms[tool] = ArmSilhouetteRefiner(
                     embodiment,
@@ -234,6 +239,7 @@ def perceive(
                     tr.level,
                     bundle.frames[0],
                     bundle.depth0_m,
+                    arm_options,
                     dt_s=1.0 / bundle.fps,
                 )
     arm_fits: dict[str, ArmDepthFit] = {}

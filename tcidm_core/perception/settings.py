@@ -72,6 +72,11 @@ class PerceptionSettings:
     smooth_arm: bool = True
     """With the arm fit: smooth its joints over the whole video once every frame is fitted
     (Rauch-Tung-Striebel over the joint filter), so each pose also draws on the later frames."""
+    hold_orientation_sd_deg: float = 0.0
+    """With the arm fit: an embodiment whose controller holds its tool's orientation (a
+    position-only interface, such as Meta-World's mocap-welded Sawyer) declares how closely
+    (standard deviation per frame, degrees); each frame's TCP orientation is then also a
+    measurement of frame 0's (`ArmOptions.hold_rotation_sd_rad`). 0: the orientation is free."""
     edge_iterations: int = 4
     edge_points: int = 150
     refine_pixels: int = 400
@@ -102,6 +107,11 @@ class PerceptionSettings:
         if self.frame0_refine not in FRAME0_REFINE:
             raise ConfigError(
                 f"[perception].frame0_refine: {self.frame0_refine!r}; valid: {list(FRAME0_REFINE)}"
+            )
+        if not 0.0 <= self.hold_orientation_sd_deg <= 90.0:
+            raise ConfigError(
+                f"[perception].hold_orientation_sd_deg: {self.hold_orientation_sd_deg!r}; "
+                "expected degrees in [0, 90] (0: the orientation is free)"
             )
         if self.depth_fit not in ("per_frame", "frame0"):
             raise ConfigError(

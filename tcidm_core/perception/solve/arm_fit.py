@@ -18,6 +18,7 @@ wide frames and scale with the width.
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from tcidm_core.camera import PinholeCamera
@@ -77,6 +78,8 @@ class ArmJointFit:
         self.opening = float(level)
         """The last fit's effector level (fractional)."""
         self.arm.set(self.q, level)
+        self.R_hold = self.arm.T_base_tcp()[:3, :3].copy()
+        """The TCP's orientation at frame 0 (base frame), which `hold_rotation_sd_rad` holds."""
         mask0 = self._full_mask()
         self.colours = ColourModel.from_mask(rgb0, mask0, self.band_px, o.colour_bins)
         local = LocalColours(o.colour_bins, o.local_reach_px * self.scale)
@@ -214,6 +217,10 @@ class ArmJointFit:
                 )
                 A[:n, :n] += Ad / o.line_info
                 b[:n] += bd / o.line_info
+            if o.hold_rotation_sd_rad is not None:
+                Ah, bh = self._rotation_hold(o.hold_rotation_sd_rad)
+                A[:n, :n] += Ah / o.line_info
+                b[:n] += bh / o.line_info
             # The joints' information with the opening marginalised out (Schur complement).
             a_aa = A[n, n] + P[n, n] / o.line_info
             self.info = A[:n, :n] - np.outer(A[:n, n], A[n, :n]) / a_aa
@@ -225,6 +232,15 @@ class ArmJointFit:
             a = float(np.clip(a + np.clip(dx[n], -0.5, 0.5), 0.0, top))
         self.opening = a
         return q
+
+    def _rotation_hold(self, sd_rad: float) -> tuple[np.ndarray, np.ndarray]:
+        """Normal equations (n, n) rad^-2 and (n,) rad^-1 of the TCP's orientation as posed now
+        against frame 0's (`R_hold`): the base-frame rotation vector of R_hold R^T, weighed by
+        1 / sd_rad^2 about each axis, through the TCP's angular Jacobian."""
+        R = self.arm.T_base_tcp()[:3, :3]
+        err, _ = cv2.Rodrigues(self.R_hold @ R.T)
+        J = self.arm.tcp_jacobian()[3:]
+        return J.T @ J / sd_rad**2, J.T @ err.ravel() / sd_rad**2
 
     def _depth_samples(self, depth: DepthMeasurement) -> DepthSamples | None:
         """The pixels of the model as posed now at which this frame's depth is read."""

@@ -54,6 +54,9 @@ class ArmOptions:
     of its running mean over the measured frames."""
     reacquire_rad: float = 0.25
     """Offsets (rad) of the wrist joints' starts in the search that re-acquires a lost tool."""
+    reacquire_m: float = 0.0
+    """Offsets (m) of the TCP along the base frame's axes in that search (the joints moved by the
+    damped pseudo-inverse of the TCP's Jacobian, its orientation kept); 0: wrist starts only."""
     reacquire_every: int = 3
     """While the tool is lost, the search runs on every n-th frame (7 fits each time), and on
     the first frame where it is measured again."""
@@ -61,3 +64,8 @@ class ArmOptions:
     """Samples of the arm's surface at which a frame's depth is read (when there is one)."""
     depth_margin_px: float = 4.0
     """Mask erosion (px) before depth look-ups: learned depth smears at silhouettes."""
+    hold_rotation_sd_rad: float | None = None
+    """An arm whose controller holds its tool's orientation (a position-only interface, such as
+    Meta-World's mocap-welded Sawyer) declares it: each frame's TCP orientation is then also a
+    measurement of frame 0's, with this standard deviation (rad) about each axis; the wrist
+    joints, which a small tool's silhouette hardly tells apart, follow it. None: no such prior."""
