@@ -346,7 +346,7 @@ def test_offscreen_rendering_needs_no_mujoco_gl_without_a_display() -> None:
     env.pop("WAYLAND_DISPLAY", None)
     code = (
         "import tcidm_core, mujoco, os\n"
-        "m = mujoco.MjModel.from_xml_string('<mujoco><worldbody><geom size=\"1\"/>"
+        'm = mujoco.MjModel.from_xml_string(\'<mujoco><worldbody><geom size="1"/>'
         "</worldbody></mujoco>')\n"
         "mujoco.Renderer(m, 16, 16)\n"
         "print(os.environ['MUJOCO_GL'])\n"
