@@ -123,9 +123,9 @@ def test_oracle_replay_of_an_easy_task_succeeds(robot, tmp_path) -> None:  # typ
 
 def test_the_held_orientation_keeps_the_wrist_from_the_video(robot, tmp_path) -> None:  # type: ignore[no-untyped-def]
     """Meta-World's mocap holds the Sawyer's hand orientation and the plugin declares it
-    (`[perception] hold_orientation_sd_deg`); from a reach video (frame-0 depth only) the arm
-    fit then places the TCP better than with a free wrist (2026-12-24, seed 5 at 240 px:
-    0.97 cm / 3.8 deg held, 2.29 cm / 6.8 deg free)."""
+    (`[perception] hold_orientation_sd_deg`); from a push video (frame-0 depth only) the arm
+    fit then places the TCP better than with a free wrist (2026-12-24, push-v3 seed 5 at 240 px:
+    0.92 cm / 3.6 deg mean held, 1.79 cm / 4.9 deg free)."""
     import dataclasses
 
     from tcidm_core.geometry import pose_errors
@@ -136,7 +136,7 @@ def test_the_held_orientation_keeps_the_wrist_from_the_video(robot, tmp_path) ->
     from tcidm_core.render.ground_truth import GroundTruth
 
     options = FilmOptions(camera="corner", width=240, height=240, depth="f0")
-    film_expert(robot, "reach-v3", 5, tmp_path / "b", options)
+    film_expert(robot, "push-v3", 5, tmp_path / "b", options)
     truth = GroundTruth.load(tmp_path / "b")
     settings = perception_settings(robot.config.table("perception"))
     assert settings.hold_orientation_sd_deg > 0
@@ -147,5 +147,32 @@ def test_the_held_orientation_keeps_the_wrist_from_the_video(robot, tmp_path) ->
         dp, dr = pose_errors(plan.T_base_tcp, truth.T_base_tcp)
         errors[hold > 0] = (100 * dp.mean(), np.degrees(dr).mean(), np.degrees(dr).max())
     (held_cm, held_deg, held_max), (free_cm, free_deg, _) = errors[True], errors[False]
-    assert held_cm < 1.5 and held_deg < 5.0 and held_max < 8.0, errors
-    assert held_cm < 0.75 * free_cm and held_deg < 0.75 * free_deg, errors
+    assert held_cm < 1.5 and held_deg < 5.0 and held_max < 10.0, errors
+    assert held_cm < 0.7 * free_cm and held_deg < 0.85 * free_deg, errors
+
+
+def test_the_closing_fingers_read_closed_seen_from_above(robot, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """The corner3 camera sees the thin white and cyan fingers from above; the arm fit's colour
+    models at the plugin's 32 bins per channel read them closing (the opening passes the
+    binary command's 0.8 of the stroke by frame 5), at 64 bins they read as background and
+    the opening stays near open (2026-12-24, seed 3: 64 mm at frame 4 vs 84 mm)."""
+    import dataclasses
+
+    from tcidm_core.metaworld.film import FilmOptions, film_expert
+    from tcidm_core.perception.bundle import load_bundle
+    from tcidm_core.perception.pipeline import perceive
+    from tcidm_core.perception.settings import perception_settings
+    from tcidm_core.render.ground_truth import GroundTruth
+
+    options = FilmOptions(camera="corner3", depth="f0", max_steps=36)
+    film_expert(robot, "window-close-v3", 3, tmp_path / "b", options)
+    truth = GroundTruth.load(tmp_path / "b").aperture_m
+    assert truth[5] < 0.02  # the expert closes its fingers at the start
+    settings = perception_settings(robot.config.table("perception"))
+    assert settings.arm_colour_bins == 32
+    close_m = 0.8 * robot.gripper_stroke_m("gripper")
+    for bins, reads_closed in ((32, True), (64, False)):
+        run = dataclasses.replace(settings, arm_colour_bins=bins)
+        aperture = perceive(load_bundle(tmp_path / "b"), robot, run).plan.tools[0].effector
+        closed = np.asarray(aperture.aperture_m)[5:] < close_m
+        assert bool(closed.all()) is reads_closed, (bins, aperture.aperture_m)

@@ -227,7 +227,8 @@ def perceive(
         else:
             hold = settings.hold_orientation_sd_deg
             arm_options = ArmOptions(
-                hold_rotation_sd_rad=float(np.radians(hold)) if hold > 0 else None
+                colour_bins=settings.arm_colour_bins,
+                hold_rotation_sd_rad=float(np.radians(hold)) if hold > 0 else None,
             )
             for tool, tr in trackers.items():
                 arms[tool] = ArmSilhouetteRefiner(

@@ -77,6 +77,10 @@ class PerceptionSettings:
     position-only interface, such as Meta-World's mocap-welded Sawyer) declares how closely
     (standard deviation per frame, degrees); each frame's TCP orientation is then also a
     measurement of frame 0's (`ArmOptions.hold_rotation_sd_rad`). 0: the orientation is free."""
+    arm_colour_bins: int = 64
+    """With the arm fit: colour histogram bins per RGB channel of its colour models
+    (`ArmOptions.colour_bins`; 16 merged the 2F-85's dark fingers with a dark floor, 64 leaves
+    the Sawyer's thin white and cyan fingers a few pixels per bin, read as background)."""
     edge_iterations: int = 4
     edge_points: int = 150
     refine_pixels: int = 400
@@ -112,6 +116,11 @@ class PerceptionSettings:
             raise ConfigError(
                 f"[perception].hold_orientation_sd_deg: {self.hold_orientation_sd_deg!r}; "
                 "expected degrees in [0, 90] (0: the orientation is free)"
+            )
+        if not 4 <= self.arm_colour_bins <= 128:
+            raise ConfigError(
+                f"[perception].arm_colour_bins: {self.arm_colour_bins!r}; expected bins per "
+                "channel in [4, 128]"
             )
         if self.depth_fit not in ("per_frame", "frame0"):
             raise ConfigError(

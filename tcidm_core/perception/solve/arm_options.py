@@ -54,9 +54,6 @@ class ArmOptions:
     of its running mean over the measured frames."""
     reacquire_rad: float = 0.25
     """Offsets (rad) of the wrist joints' starts in the search that re-acquires a lost tool."""
-    reacquire_m: float = 0.0
-    """Offsets (m) of the TCP along the base frame's axes in that search (the joints moved by the
-    damped pseudo-inverse of the TCP's Jacobian, its orientation kept); 0: wrist starts only."""
     reacquire_every: int = 3
     """While the tool is lost, the search runs on every n-th frame (7 fits each time), and on
     the first frame where it is measured again."""

@@ -103,24 +103,14 @@ class ArmSilhouetteRefiner(ArmJointFit):
         return q
 
     def _reacquisition_starts(self, q_pred: np.ndarray) -> list[np.ndarray]:
-        """Joint starts for re-acquiring a lost tool: the last measured joints, the prediction
-        with each of the three wrist joints turned by +-`reacquire_rad`, and with the TCP moved
-        by +-`reacquire_m` along each base axis."""
+        """Joint starts for re-acquiring a lost tool: the last measured joints, and the
+        prediction with each of the three wrist joints turned by +-`reacquire_rad`."""
         starts = [self.q_measured.copy()]
         for j in range(max(0, q_pred.size - 3), q_pred.size):
             for sign in (-1.0, 1.0):
                 q = q_pred.copy()
                 q[j] += sign * self.options.reacquire_rad
                 starts.append(np.clip(q, self.arm.lower, self.arm.upper))
-        if self.options.reacquire_m > 0:
-            self.arm.set(q_pred, self.opening)
-            J = self.arm.tcp_jacobian()
-            for axis in range(3):
-                for sign in (-1.0, 1.0):
-                    twist = np.zeros(6)
-                    twist[axis] = sign * self.options.reacquire_m
-                    dq = J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(6), twist)
-                    starts.append(np.clip(q_pred + dq, self.arm.lower, self.arm.upper))
         return starts
 
     def smoothed_poses(self) -> np.ndarray:
