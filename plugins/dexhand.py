@@ -26,23 +26,21 @@ from tcidm_core.hands import human
 from tcidm_core.hands.retarget import Retargeter
 from tcidm_core.hands.robot_hand import RobotHand, RobotHandSpec
 from tcidm_core.joint_plan import JointPlan
+from tcidm_core.mount import FlangeMount, yaw_field
 from tcidm_core.registry import EmbodimentEntry
 from tcidm_core.tool_plan import ToolPlan
 
 HAND_PREFIX = "hand/"
-MOUNTS = ("franka", "float")
-MOUNT_KEYS = ("base", "yaw_deg", "offset_m", "float_pos_m", "float_quat_wxyz")
 EFFECTOR_KEYS = ("head", "retargeter")
 
 
 @dataclass(frozen=True)
-class HandMount:
+class HandMount(FlangeMount):
     """`[mount]` of a hand: on the Panda flange (`franka`: yaw about its z, deg; plate, m) or
     floating (`float`: the wrist's pose in the world, m and a wxyz quaternion)."""
 
+    yaw_deg: float = yaw_field(-90.0)
     base: Literal["franka", "float"] = "franka"
-    yaw_deg: float = -90.0
-    offset_m: float = field(default=0.0, metadata={"min": 0.0, "max": 0.2})
     float_pos_m: tuple[float, ...] = field(default=(0.5, 0.0, 0.3), metadata={"length": 3})
     float_quat_wxyz: tuple[float, ...] = field(default=(1.0, 0.0, 0.0, 0.0), metadata={"length": 4})
 
@@ -61,13 +59,8 @@ class DexHandEmbodiment(Embodiment):
     def __init__(self, config: EmbodimentConfig, hand: RobotHandSpec, weights: Path) -> None:
         self.hand_spec = hand
         self.weights = weights
-        mount = config.table("mount")
-        unknown = sorted(set(mount) - set(MOUNT_KEYS))
-        if unknown:
-            raise ConfigError(f"[mount]: unknown key(s) {unknown}; valid keys: {list(MOUNT_KEYS)}")
-        self.mount = str(mount.get("base", "franka"))
-        if self.mount not in MOUNTS:
-            raise ConfigError(f"[mount].base: {self.mount!r}; valid: {list(MOUNTS)}")
+        self.mount_config: HandMount = HandMount.from_table(config.table("mount"))
+        self.mount = self.mount_config.base
         eff = config.effector
         unknown = sorted(set(eff) - set(EFFECTOR_KEYS))
         if unknown:
@@ -114,19 +107,13 @@ class DexHandEmbodiment(Embodiment):
 
     @cached_property
     def T_flange_mount(self) -> np.ndarray:
-        mount = self.config.table("mount")
-        yaw = np.deg2rad(float(mount.get("yaw_deg", -90.0)))
-        T = np.eye(4)
-        T[:3, :3] = [[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]]
-        T[2, 3] = float(mount.get("offset_m", 0.0))
-        return T
+        return self.mount_config.T_flange_mount
 
     @cached_property
     def T_world_wrist_float(self) -> np.ndarray:
-        mount = self.config.table("mount")
         T = np.eye(4)
-        T[:3, 3] = np.asarray(mount.get("float_pos_m", [0.5, 0.0, 0.3]), dtype=np.float64)
-        quat = np.asarray(mount.get("float_quat_wxyz", [1.0, 0.0, 0.0, 0.0]), dtype=np.float64)
+        T[:3, 3] = np.asarray(self.mount_config.float_pos_m, dtype=np.float64)
+        quat = np.asarray(self.mount_config.float_quat_wxyz, dtype=np.float64)
         if T[:3, 3].shape != (3,) or quat.shape != (4,) or np.linalg.norm(quat) < 1e-9:
             raise ConfigError("[mount].float_pos_m: 3 numbers (m); float_quat_wxyz: 4 (wxyz)")
         mat = np.zeros(9)

@@ -1,4 +1,5 @@
-"""Base placement of an arm (`[mount]`): where its root body stands in the world frame.
+"""Base placement of an arm (`[mount]`): where its root body stands in the world frame; and
+where an effector sits on an arm's flange.
 
 The world (workcell) frame is the one an embodiment's `T_base_tcp` targets are expressed in; a
 base is placed by a position (m, world frame) and a yaw (deg, about world z), never tilted.
@@ -6,6 +7,11 @@ base is placed by a position (m, world frame) and a yaw (deg, about world z), ne
 several arms builds its own table from `position_field` / `yaw_field` (one pair per arm, e.g.
 `left_pos_m`, `left_yaw_deg`) and makes a `BaseMount` per arm. `T_world_base` is the 4x4 pose (for
 a URDF's root joint, or to move targets); `place_body` sets an MjSpec body (the arm's root) there.
+
+`FlangeMount` is the `[mount]` table of a plugin that puts a gripper or hand on an arm's flange:
+a yaw about the flange's z (deg) and an adapter plate's thickness (m); a plugin subclasses it to
+set its own default yaw (and to add keys), and `T_flange_mount` is the effector's mounting frame
+in the flange frame (attach the effector there, `tcidm_core.arm_model.attach_effector`).
 """
 
 from __future__ import annotations
@@ -62,12 +68,44 @@ class BaseMount:
         return np.array([np.cos(half), 0.0, 0.0, np.sin(half)])
 
 
+PLATE_LIMIT_M = 0.2
+"""Bound on an adapter plate's thickness (m)."""
+
+
+@dataclass(frozen=True)
+class FlangeMount:
+    """`[mount]` of an effector on a flange: `yaw_deg` about the flange's z (deg), then an adapter
+    plate `offset_m` thick along it (m, in [0, 0.2]). Subclass it to change the default yaw."""
+
+    yaw_deg: float = yaw_field()
+    offset_m: float = field(default=0.0, metadata={"min": 0.0, "max": PLATE_LIMIT_M})
+
+    @classmethod
+    def from_table(cls, table: Any, where: str = "[mount]") -> Any:
+        """The mounting from a TOML table (an instance of `cls`); a wrong key or value is a
+        one-line `ConfigError` that lists the valid keys."""
+        return parse_table(cls, table, where)
+
+    @property
+    def T_flange_mount(self) -> np.ndarray:
+        """The effector's mounting frame in the flange frame (4x4, m)."""
+        T = _yaw(self.yaw_deg)
+        T[2, 3] = self.offset_m
+        return T
+
+
+def _yaw(deg: float) -> np.ndarray:
+    """A 4x4 rotation of `deg` degrees about z."""
+    yaw = np.deg2rad(deg)
+    T = np.eye(4)
+    T[:3, :3] = [[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]]
+    return T
+
+
 def T_world_base(mount: BaseMount) -> np.ndarray:
     """The base frame in the world frame (4x4, m): a rotation of `yaw_deg` about world z, then
     the translation `pos_m`. Maps base-frame points to world points."""
-    yaw = np.deg2rad(mount.yaw_deg)
-    T = np.eye(4)
-    T[:3, :3] = [[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]]
+    T = _yaw(mount.yaw_deg)
     T[:3, 3] = np.asarray(mount.pos_m, dtype=np.float64)
     return T
 

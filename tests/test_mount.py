@@ -1,5 +1,5 @@
 """Base placement (`tcidm_core.mount`): the `[mount]` schema, `T_world_base`, `place_body`, and
-the UR5 pair's per-arm mounting built on them."""
+the UR5 pair's per-arm mounting built on them; an effector on a flange (`FlangeMount`)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,13 @@ import numpy as np
 import pytest
 
 from tcidm_core.errors import ConfigError
-from tcidm_core.mount import BaseMount, T_world_base, UnknownBodyError, place_body
+from tcidm_core.mount import (
+    BaseMount,
+    FlangeMount,
+    T_world_base,
+    UnknownBodyError,
+    place_body,
+)
 from tcidm_core.registry import load_registry
 
 
@@ -99,3 +105,27 @@ def test_ur5_mounting_defaults_and_keys_are_unchanged() -> None:
     np.testing.assert_allclose(moved.T_world_base("right")[:3, :3], np.eye(3), atol=1e-15)
     with pytest.raises(ConfigError, match=r"\[mount\].left_yaw_deg: expected a finite number"):
         registry.create("ur5_dual_mallets", overrides=["mount.left_yaw_deg='east'"])
+
+
+def test_flange_mount_turns_then_lifts_the_effector() -> None:
+    mount = FlangeMount.from_table({"yaw_deg": 90, "offset_m": 0.01})
+    T = mount.T_flange_mount
+    # the effector's x along the flange's y; its origin 1 cm up the flange's z
+    np.testing.assert_allclose(T @ [1.0, 0.0, 0.0, 1.0], [0.0, 1.0, 0.01, 1.0], atol=1e-15)
+    np.testing.assert_array_equal(FlangeMount.from_table({}).T_flange_mount, np.eye(4))
+    with pytest.raises(ConfigError, match=r"\[mount\].offset_m: .*\[0.0, 0.2\], got 0.5"):
+        FlangeMount.from_table({"offset_m": 0.5})
+    with pytest.raises(ConfigError, match=r"unknown key\(s\) \['yaw'\]; valid keys: \['offset_m'"):
+        FlangeMount.from_table({"yaw": 10})
+
+
+def test_plugins_mount_their_effectors_on_the_shared_flange_mount() -> None:
+    """franka_2f85 and the hands declare subclasses with their own default yaw; the flange-to-TCP
+    transform of each robot follows its `[mount]`."""
+    registry = load_registry()
+    for name, default_yaw in (("franka_2f85", -45.0), ("inspire_rh56", -90.0)):
+        table = registry.embodiments[name].tables["mount"]
+        assert issubclass(table, FlangeMount) and table.from_table({}).yaw_deg == default_yaw
+        robot = registry.create(name, overrides=["mount.yaw_deg=10", "mount.offset_m=0.02"])
+        expected = FlangeMount(yaw_deg=10.0, offset_m=0.02).T_flange_mount
+        np.testing.assert_allclose(robot.T_flange_mount, expected, atol=1e-15)

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from tcidm_core.config import EmbodimentConfig
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.heads.config import GripCommandTable
 from tcidm_core.hookspecs import hookimpl
+from tcidm_core.mount import FlangeMount, yaw_field
 from tcidm_core.registry import EmbodimentEntry
 from tcidm_core.resources import package_file
 
@@ -16,11 +17,10 @@ CONFIG_PATH = package_file(__name__, "franka_2f85.toml")
 
 
 @dataclass(frozen=True)
-class FrankaMount:
+class FrankaMount(FlangeMount):
     """`[mount]`: the 2F-85 on the flange (`panda_link8`): yaw about its z (deg), plate (m)."""
 
-    yaw_deg: float = -45.0
-    offset_m: float = field(default=0.0, metadata={"min": 0.0, "max": 0.2})
+    yaw_deg: float = yaw_field(-45.0)
 
 
 def _build(config: EmbodimentConfig) -> Embodiment:

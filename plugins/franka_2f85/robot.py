@@ -80,15 +80,10 @@ class FrankaRobotiq(Embodiment):
     @cached_property
     def T_flange_mount(self) -> np.ndarray:
         """Gripper mounting frame in the flange (`panda_link8`) frame, from `[mount]`."""
-        mount = self.config.table("mount")
-        unknown = sorted(set(mount) - {"yaw_deg", "offset_m"})
-        if unknown:
-            raise ConfigError(f"[mount]: unknown key(s) {unknown}; valid keys: offset_m, yaw_deg")
-        yaw = np.deg2rad(float(mount.get("yaw_deg", -45.0)))
-        T = np.eye(4)
-        T[:3, :3] = [[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]]
-        T[2, 3] = float(mount.get("offset_m", 0.0))
-        return T
+        from tcidm_plugins.franka_2f85 import FrankaMount
+
+        mount: FrankaMount = FrankaMount.from_table(self.config.table("mount"))
+        return mount.T_flange_mount
 
     def _urdf(self) -> yourdfpy.URDF:
         return panda_urdf(self.T_flange_mount, gripper.T_base_tcp())
