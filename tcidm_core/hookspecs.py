@@ -64,3 +64,11 @@ def tcidm_register_retargeters(register: Callable[[ComponentEntry], None]) -> No
     `tcidm_core.hands.robot_hand.RobotHand`, the plugin's weights file or None) returns a
     `tcidm_core.hands.retarget.Retargeter`. The built-in `learned` and `optimisation` are
     registered the same way (`tcidm_core.hands.plugin`)."""
+
+
+@hookspec
+def tcidm_register_benchmarks(register: Callable[[ComponentEntry], None]) -> None:
+    """Register benchmarks, run by `tcidm bench NAME`: `register(ComponentEntry(name, factory,
+    description))`, where `factory(registry, args)` (the `Registry`, the parsed `tcidm bench`
+    arguments: `--embodiment`, `--set`, `--out`, `--workers`, ...) runs it and returns the table
+    to print (str). The built-in ones are registered the same way (`tcidm_core.bench.plugin`)."""

@@ -37,6 +37,7 @@ HOOKS = {
     "tcidm_register_executors": "executor",
     "tcidm_register_ik_backends": "ik_backend",
     "tcidm_register_retargeters": "retargeter",
+    "tcidm_register_benchmarks": "benchmark",
 }
 
 
@@ -55,8 +56,8 @@ class EmbodimentEntry:
 
 @dataclass(frozen=True)
 class ComponentEntry:
-    """An effector head, perception backend or executor: `factory(...)` builds it (the hook's
-    docstring, `tcidm_core.hookspecs`, gives its arguments)."""
+    """An effector head, perception backend, executor, retargeter or benchmark: `factory(...)`
+    builds or runs it (the hook's docstring, `tcidm_core.hookspecs`, gives its arguments)."""
 
     name: str
     factory: Callable[..., Any]
@@ -102,6 +103,7 @@ class Registry:
     executors: dict[str, ComponentEntry] = field(default_factory=dict)
     ik_backends: dict[str, IKBackendEntry] = field(default_factory=dict)
     retargeters: dict[str, ComponentEntry] = field(default_factory=dict)
+    benchmarks: dict[str, ComponentEntry] = field(default_factory=dict)
 
     def create(
         self, name: str, config_path: Path | None = None, overrides: list[str] | None = None
@@ -151,6 +153,11 @@ class Registry:
         """The hand retargeter registered as `name` (`[effector] retargeter`), else a
         `ConfigError` listing the registered ones."""
         return _lookup(self.retargeters, name, "[effector].retargeter", "a retargeter")
+
+    def benchmark(self, name: str) -> ComponentEntry:
+        """The benchmark registered as `name` (`tcidm bench NAME`), else a `ConfigError` listing
+        the registered ones."""
+        return _lookup(self.benchmarks, name, "tcidm bench", "a benchmark")
 
     def embodiment(self, name: str) -> EmbodimentEntry:
         try:
@@ -223,6 +230,7 @@ def load_registry(
         "executor": registry.executors,
         "ik_backend": registry.ik_backends,
         "retargeter": registry.retargeters,
+        "benchmark": registry.benchmarks,
     }
     owners: dict[tuple[str, str], str] = {}
     seen: set[str] = set()

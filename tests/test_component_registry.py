@@ -1,6 +1,6 @@
-"""IK backends and hand retargeters are registered through hooks and picked by name from the
-config: the built-in ones by the in-tree plugins `ik_backends` and `retargeters`, a third-party
-one by a throwaway distribution on the path."""
+"""IK backends, hand retargeters and benchmarks are registered through hooks and picked by name
+(from the config, or `tcidm bench NAME`): the built-in ones by the in-tree plugins `ik_backends`,
+`retargeters` and `benchmarks`, a third-party one by a throwaway distribution on the path."""
 
 from __future__ import annotations
 
@@ -75,6 +75,23 @@ def tcidm_register_ik_backends(register):
 @hookimpl
 def tcidm_register_retargeters(register):
     register(ComponentEntry("fist", Fist, "always a closed hand"))
+
+
+def bench_hold(registry, args):
+    """How far the held pose is from a wobble about the embodiment's home TCP (a table)."""
+    from tcidm_core.motion import wobble_trajectory
+    from tcidm_core.tool_plan import ToolPlan
+
+    robot = registry.create(args.embodiment, overrides=["ik.backend=hold"])
+    start = robot.fk(robot.home_q)["gripper"]
+    times, poses = wobble_trajectory(start, n=args.waypoints, fps=30.0)
+    plan = robot.solve(ToolPlan.single("gripper", times, poses), q0=robot.home_q)
+    return f"hold | {args.embodiment} | max residual {1000 * plan.ik_pos_err_m.max():.1f} mm"
+
+
+@hookimpl
+def tcidm_register_benchmarks(register):
+    register(ComponentEntry("hold", bench_hold, "the hold backend's residuals"))
 '''
 
 
@@ -102,6 +119,16 @@ def test_the_built_in_backends_and_retargeters_load_through_their_hooks() -> Non
     assert records["ik_backends"].registered == ["ik_backend:mink", "ik_backend:placo"]
     assert records["ik_backends"].target == "tcidm_core.ik.plugin"
     assert records["retargeters"].registered == ["retargeter:learned", "retargeter:optimisation"]
+    assert records["benchmarks"].target == "tcidm_core.bench.plugin"
+    assert sorted(registry.benchmarks) == [
+        "gripper-head",
+        "ik",
+        "metaworld",
+        "parallel",
+        "perception",
+        "pick-place",
+        "retarget",
+    ]
     assert registry.ik_backend("mink").frames == "site"
     assert registry.ik_backend("placo").frames == "link"
     mink = registry.create("franka_2f85")
@@ -137,7 +164,7 @@ def test_a_third_party_ik_backend_is_used_by_name(third_party: tuple[Path, Regis
     site, registry = third_party
     record = next(p for p in registry.plugins if p.name == "hold_ik")
     assert (record.distribution, record.error) == ("hold-ik", None)
-    assert record.registered == ["ik_backend:hold", "retargeter:fist"]
+    assert record.registered == ["ik_backend:hold", "retargeter:fist", "benchmark:hold"]
     robot = registry.create("franka_2f85", overrides=["ik.backend=hold"])
     assert type(robot.ik_backend).__name__ == "HoldIK"
     start = robot.fk(robot.home_q)["gripper"]
@@ -182,5 +209,31 @@ def test_tcidm_plugins_lists_the_third_party_components(
     )
     assert proc.returncode == 0, proc.stderr
     records = {p["name"]: p for p in json.loads(proc.stdout)["plugins"]}
-    assert records["hold_ik"]["registered"] == ["ik_backend:hold", "retargeter:fist"]
+    assert records["hold_ik"]["registered"] == [
+        "ik_backend:hold",
+        "retargeter:fist",
+        "benchmark:hold",
+    ]
     assert records["ik_backends"]["registered"] == ["ik_backend:mink", "ik_backend:placo"]
+
+
+def test_tcidm_bench_runs_a_third_party_benchmark_by_name(
+    third_party: tuple[Path, Registry], capsys: pytest.CaptureFixture[str]
+) -> None:
+    from tcidm_core.cli import main
+
+    assert main(["bench", "hold", "--embodiment", "franka_2f85", "--waypoints", "20"]) == 0
+    out = capsys.readouterr().out.strip()
+    assert out.startswith("hold | franka_2f85 | max residual") and out.endswith(" mm")
+    assert float(out.split()[-2]) > 2.0  # the wobble moves away from the held pose
+
+
+def test_an_unknown_benchmark_is_one_line_listing_the_registered_ones(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    from tcidm_core.cli import main
+
+    assert main(["bench", "pick_place"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "tcidm bench: 'pick_place' is not a benchmark" in err
+    assert "'pick-place'" in err and "'metaworld'" in err

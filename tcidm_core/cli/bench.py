@@ -1,4 +1,4 @@
-"""`tcidm bench WHAT`: the benchmarks that print a table (`tcidm_core.bench`)."""
+"""`tcidm bench WHAT`: the registered benchmarks that print a table (`tcidm_core.bench`)."""
 
 from __future__ import annotations
 
@@ -19,16 +19,9 @@ def add_parsers(sub: Any) -> None:
     p = sub.add_parser("bench", help="benchmarks that print a table")
     p.add_argument(
         "what",
-        choices=[
-            "ik",
-            "perception",
-            "pick-place",
-            "gripper-head",
-            "retarget",
-            "parallel",
-            "metaworld",
-        ],
-        help="ik: mink vs placo waypoint rate + sim RTF; perception: TCP accuracy on renders; "
+        metavar="WHAT",
+        help="a registered benchmark (`tcidm plugins` lists them; plugins add their own); built "
+        "in: ik: mink vs placo waypoint rate + sim RTF; perception: TCP accuracy on renders; "
         "pick-place: success over held-out scenes per aperture head; gripper-head: aperture "
         "accuracy and rate only; retarget: learned vs optimisation hand retargeters; parallel: "
         "episodes per minute on Ray with 1 vs 2 workers; metaworld: Meta-World success of the "
