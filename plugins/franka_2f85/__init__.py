@@ -3,24 +3,16 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 
 from tcidm_core.config import EmbodimentConfig
 from tcidm_core.embodiment import Embodiment
 from tcidm_core.heads.config import GripCommandTable
 from tcidm_core.hookspecs import hookimpl
-from tcidm_core.mount import FlangeMount, yaw_field
 from tcidm_core.registry import EmbodimentEntry
 from tcidm_core.resources import package_file
+from tcidm_plugins.franka_2f85.mount import FrankaMount
 
 CONFIG_PATH = package_file(__name__, "franka_2f85.toml")
-
-
-@dataclass(frozen=True)
-class FrankaMount(FlangeMount):
-    """`[mount]`: the 2F-85 on the flange (`panda_link8`): yaw about its z (deg), plate (m)."""
-
-    yaw_deg: float = yaw_field(-45.0)
 
 
 def _build(config: EmbodimentConfig) -> Embodiment:

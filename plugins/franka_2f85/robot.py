@@ -29,6 +29,7 @@ from tcidm_core.urdf import (
     with_frame,
 )
 from tcidm_plugins.franka_2f85 import gripper
+from tcidm_plugins.franka_2f85.mount import FrankaMount
 
 JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
 STOCK_HAND = {"panda_hand", "panda_hand_tcp", "panda_leftfinger", "panda_rightfinger"}
@@ -80,8 +81,6 @@ class FrankaRobotiq(Embodiment):
     @cached_property
     def T_flange_mount(self) -> np.ndarray:
         """Gripper mounting frame in the flange (`panda_link8`) frame, from `[mount]`."""
-        from tcidm_plugins.franka_2f85 import FrankaMount
-
         mount: FrankaMount = FrankaMount.from_table(self.config.table("mount"))
         return mount.T_flange_mount
 
