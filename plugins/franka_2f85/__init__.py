@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
 
 from tcidm_core.config import EmbodimentConfig
 from tcidm_core.embodiment import Embodiment
@@ -11,16 +10,9 @@ from tcidm_core.heads.config import GripCommandTable
 from tcidm_core.hookspecs import hookimpl
 from tcidm_core.registry import EmbodimentEntry
 from tcidm_core.resources import package_file
+from tcidm_plugins.franka_2f85.mount import FrankaMount
 
 CONFIG_PATH = package_file(__name__, "franka_2f85.toml")
-
-
-@dataclass(frozen=True)
-class FrankaMount:
-    """`[mount]`: the 2F-85 on the flange (`panda_link8`): yaw about its z (deg), plate (m)."""
-
-    yaw_deg: float = -45.0
-    offset_m: float = field(default=0.0, metadata={"min": 0.0, "max": 0.2})
 
 
 def _build(config: EmbodimentConfig) -> Embodiment:
