@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from tcidm_core.bench.plugin import BUILT_IN
 from tcidm_core.cli.common import DEFAULT_EMBODIMENT, add_embodiment_args, registry_of
 
 
@@ -21,11 +22,7 @@ def add_parsers(sub: Any) -> None:
         "what",
         metavar="WHAT",
         help="a registered benchmark (`tcidm plugins` lists them; plugins add their own); built "
-        "in: ik: mink vs placo waypoint rate + sim RTF; perception: TCP accuracy on renders; "
-        "pick-place: success over held-out scenes per aperture head; gripper-head: aperture "
-        "accuracy and rate only; retarget: learned vs optimisation hand retargeters; parallel: "
-        "episodes per minute on Ray with 1 vs 2 workers; metaworld: Meta-World success of the "
-        "expert, oracle replay and tcidm from video",
+        "in: " + "; ".join(f"{name}: {text}" for name, (_, text) in BUILT_IN.items()),
     )
     add_embodiment_args(p, default=DEFAULT_EMBODIMENT)
     p.add_argument("--waypoints", type=int, default=600, help="ik: trajectory length")
