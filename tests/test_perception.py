@@ -474,6 +474,8 @@ def test_a_held_orientation_out_of_range_is_refused() -> None:
     assert perception_settings({"hold_orientation_sd_deg": 3}).hold_orientation_sd_deg == 3
     with pytest.raises(ConfigError, match=r"arm_colour_bins: 300; expected .*\[4, 128\]"):
         perception_settings({"arm_colour_bins": 300})
+    with pytest.raises(ConfigError, match=r"arm_accel_sd_rad_s2: 0\.0; expected .*\[0\.1, 1000\]"):
+        perception_settings({"arm_accel_sd_rad_s2": 0.0})
 
 
 def test_bench_plots_the_condition_that_ran(franka: Embodiment, tmp_path: Path) -> None:

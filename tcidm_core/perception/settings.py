@@ -77,6 +77,11 @@ class PerceptionSettings:
     position-only interface, such as Meta-World's mocap-welded Sawyer) declares how closely
     (standard deviation per frame, degrees); each frame's TCP orientation is then also a
     measurement of frame 0's (`ArmOptions.hold_rotation_sd_rad`). 0: the orientation is free."""
+    arm_accel_sd_rad_s2: float = 18.0
+    """With the arm fit: standard deviation of each joint's acceleration in its joint filter
+    (rad/s^2; `ArmOptions.accel_rad_s2`). An arm whose controller switches its motion abruptly
+    (Meta-World's mocap-driven experts) declares a larger one, so that the prediction does not
+    carry the old velocity past the turn."""
     arm_colour_bins: int = 64
     """With the arm fit: colour histogram bins per RGB channel of its colour models
     (`ArmOptions.colour_bins`; 16 merged the 2F-85's dark fingers with a dark floor, 64 leaves
@@ -116,6 +121,11 @@ class PerceptionSettings:
             raise ConfigError(
                 f"[perception].hold_orientation_sd_deg: {self.hold_orientation_sd_deg!r}; "
                 "expected degrees in [0, 90] (0: the orientation is free)"
+            )
+        if not 0.1 <= self.arm_accel_sd_rad_s2 <= 1000.0:
+            raise ConfigError(
+                f"[perception].arm_accel_sd_rad_s2: {self.arm_accel_sd_rad_s2!r}; expected "
+                "rad/s^2 in [0.1, 1000]"
             )
         if not 4 <= self.arm_colour_bins <= 128:
             raise ConfigError(
