@@ -151,6 +151,36 @@ def test_the_held_orientation_keeps_the_wrist_from_the_video(robot, tmp_path) ->
     assert held_cm < 0.7 * free_cm and held_deg < 0.85 * free_deg, errors
 
 
+def test_the_joint_filter_follows_the_experts_abrupt_turns(robot, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """Meta-World's experts turn abruptly (mocap targets) and the plugin declares it
+    (`[perception] arm_accel_sd_rad_s2`); with the default 18 rad/s^2 the joint filter's
+    prediction carries the old velocity past the reach's turn and the fit settles on a wrong
+    arm (2026-12-24, reach-v3 seed 0 from corner2 at 240 px: 7.17 cm mean at 18, 1.98 cm at
+    the plugin's 120)."""
+    import dataclasses
+
+    from tcidm_core.geometry import pose_errors
+    from tcidm_core.metaworld.film import FilmOptions, film_expert
+    from tcidm_core.perception.bundle import load_bundle
+    from tcidm_core.perception.pipeline import perceive
+    from tcidm_core.perception.settings import perception_settings
+    from tcidm_core.render.ground_truth import GroundTruth
+
+    options = FilmOptions(camera="corner2", width=240, height=240, depth="f0")
+    film_expert(robot, "reach-v3", 0, tmp_path / "b", options)
+    truth = GroundTruth.load(tmp_path / "b")
+    settings = perception_settings(robot.config.table("perception"))
+    assert settings.arm_accel_sd_rad_s2 > 18.0
+    errors = {}
+    for accel in (settings.arm_accel_sd_rad_s2, 18.0):
+        run = dataclasses.replace(settings, arm_accel_sd_rad_s2=accel)
+        plan = perceive(load_bundle(tmp_path / "b"), robot, run).plan.tools[0]
+        dp, _ = pose_errors(plan.T_base_tcp, truth.T_base_tcp)
+        errors[accel] = 100 * dp.mean()
+    assert errors[settings.arm_accel_sd_rad_s2] < 3.0, errors
+    assert errors[settings.arm_accel_sd_rad_s2] < 0.5 * errors[18.0], errors
+
+
 def test_the_closing_fingers_read_closed_seen_from_above(robot, tmp_path) -> None:  # type: ignore[no-untyped-def]
     """The corner3 camera sees the thin white and cyan fingers from above; the arm fit's colour
     models at the plugin's 32 bins per channel read them closing (the opening passes the
