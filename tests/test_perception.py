@@ -476,6 +476,8 @@ def test_a_held_orientation_out_of_range_is_refused() -> None:
         perception_settings({"arm_colour_bins": 300})
     with pytest.raises(ConfigError, match=r"arm_accel_sd_rad_s2: 0\.0; expected .*\[0\.1, 1000\]"):
         perception_settings({"arm_accel_sd_rad_s2": 0.0})
+    with pytest.raises(ConfigError, match=r"arm_opening_sd_m: 2\.0; expected .*\[0\.0001, 1\]"):
+        perception_settings({"arm_opening_sd_m": 2.0})
 
 
 def test_bench_plots_the_condition_that_ran(franka: Embodiment, tmp_path: Path) -> None:

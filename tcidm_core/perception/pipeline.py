@@ -228,6 +228,7 @@ def perceive(
             hold = settings.hold_orientation_sd_deg
             arm_options = ArmOptions(
                 accel_rad_s2=settings.arm_accel_sd_rad_s2,
+                opening_sd_m=settings.arm_opening_sd_m,
                 colour_bins=settings.arm_colour_bins,
                 hold_rotation_sd_rad=float(np.radians(hold)) if hold > 0 else None,
             )

@@ -82,6 +82,10 @@ class PerceptionSettings:
     (rad/s^2; `ArmOptions.accel_rad_s2`). An arm whose controller switches its motion abruptly
     (Meta-World's mocap-driven experts) declares a larger one, so that the prediction does not
     carry the old velocity past the turn."""
+    arm_opening_sd_m: float = 0.01
+    """With the arm fit: how far the effector's opening may move per frame (standard deviation,
+    m; `ArmOptions.opening_sd_m`). A gripper that closes its stroke in a few frames (Meta-World's
+    Sawyer: 88 mm in 3-4 frames at 26.7 fps) declares a larger one, or its fitted opening lags."""
     arm_colour_bins: int = 64
     """With the arm fit: colour histogram bins per RGB channel of its colour models
     (`ArmOptions.colour_bins`; 16 merged the 2F-85's dark fingers with a dark floor, 64 leaves
@@ -126,6 +130,11 @@ class PerceptionSettings:
             raise ConfigError(
                 f"[perception].arm_accel_sd_rad_s2: {self.arm_accel_sd_rad_s2!r}; expected "
                 "rad/s^2 in [0.1, 1000]"
+            )
+        if not 0.0001 <= self.arm_opening_sd_m <= 1.0:
+            raise ConfigError(
+                f"[perception].arm_opening_sd_m: {self.arm_opening_sd_m!r}; expected metres per "
+                "frame in [0.0001, 1]"
             )
         if not 4 <= self.arm_colour_bins <= 128:
             raise ConfigError(
