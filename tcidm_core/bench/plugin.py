@@ -121,7 +121,7 @@ def metaworld(registry: Registry, args: argparse.Namespace) -> str:
     from tcidm_core.metaworld.bench import run as bench_metaworld
 
     return bench_metaworld(
-        args.tasks,
+        args.tasks or "mt10",
         args.seeds,
         args.cameras,
         args.depth,
@@ -138,12 +138,35 @@ def retarget(registry: Registry, args: argparse.Namespace) -> str:
     return bench_retarget(registry, args.hand, args.poses)
 
 
+def hands(registry: Registry, args: argparse.Namespace) -> str:
+    from tcidm_core.cli_args import parse_size
+    from tcidm_core.hands.bench_hands import run as bench_hands
+
+    width, height = parse_size(args.size)
+    return bench_hands(
+        registry,
+        args.hands,
+        args.tasks,
+        10 if args.scenes is None else args.scenes,
+        args.first_seed,
+        args.keypoints,
+        width,
+        height,
+        args.workers,
+        Path(args.out or "tcidm_out/bench_hands"),
+    )
+
+
 BUILT_IN: dict[str, tuple[Callable[[Registry, argparse.Namespace], str], str]] = {
     "ik": (ik, "mink vs placo waypoint rate + sim RTF"),
     "perception": (perception, "TCP accuracy on renders"),
     "pick-place": (pick_place, "success over held-out scenes per aperture head"),
     "gripper-head": (gripper_head, "aperture accuracy and rate only"),
     "retarget": (retarget, "learned vs optimisation hand retargeters"),
+    "hands": (
+        hands,
+        "hand keypoints, wrist and task success on fresh scenes; retargeters vs dex-retargeting",
+    ),
     "parallel": (parallel, "episodes per minute on Ray with 1 vs 2 workers"),
     "metaworld": (metaworld, "Meta-World success of the expert, oracle replay and tcidm"),
 }

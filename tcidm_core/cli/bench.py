@@ -44,20 +44,20 @@ def add_parsers(sub: Any) -> None:
     p.add_argument(
         "--scenes",
         type=int,
-        help="pick-place, gripper-head: how many (default 10); perception --suite randomized: "
-        "scenes per condition (default 6)",
+        help="pick-place, gripper-head, hands: how many (default 10; hands: per task); perception "
+        "--suite randomized: scenes per condition (default 6)",
     )
     p.add_argument(
         "--first-seed",
         type=int,
         help="pick-place, gripper-head, parallel: seed of the first scene (default 1000; >= 1000: "
-        "held out from training); randomized suites: default drawn from the clock",
+        "held out from training); randomized suites and hands: default drawn from the clock",
     )
     p.add_argument(
         "--workers",
         type=int,
-        help="randomized suites: scenes run at once (default: all cores); metaworld: process "
-        "pool size (default 1: serial)",
+        help="randomized suites: scenes run at once (default: all cores); metaworld, hands: "
+        "process pool size (default 1: serial)",
     )
     p.add_argument(
         "--cache",
@@ -72,7 +72,18 @@ def add_parsers(sub: Any) -> None:
     )
     p.add_argument("--repeats", type=int, default=2, help="parallel: timed runs per worker count")
     p.add_argument("--poses", type=int, default=500, help="retarget: held-out poses")
-    p.add_argument("--tasks", default="mt10", help="metaworld: mt10 | mt50 | a level | NAMES")
+    p.add_argument(
+        "--tasks",
+        help="metaworld: mt10 | mt50 | a level | NAMES (default mt10); hands: ball,cloth (default)",
+    )
+    p.add_argument(
+        "--hands", help="hands: comma-separated hand plugins (default: every dexterous hand)"
+    )
+    p.add_argument(
+        "--keypoints",
+        default="mediapipe,oracle",
+        help="hands: keypoint sources to run the tasks on",
+    )
     p.add_argument("--seeds", default="0", help="metaworld: N, N,M,... or N-M")
     p.add_argument("--cameras", default="corner", help="metaworld: comma-separated cameras")
     p.add_argument("--depth", default="f0", choices=["f0", "rel"], help="metaworld: bundle depth")
@@ -84,6 +95,7 @@ def add_parsers(sub: Any) -> None:
     p.add_argument(
         "--out",
         help="metaworld: output folder (default tcidm_out/bench_metaworld); pick-place: its "
-        "results.json with each plan's collision check (default tcidm_out/bench_pick_place)",
+        "results.json with each plan's collision check (default tcidm_out/bench_pick_place); "
+        "hands: the scenes and results.json (default tcidm_out/bench_hands)",
     )
     p.set_defaults(func=cmd_bench)

@@ -303,6 +303,23 @@ def run_hand_task(
     out = Path(out)
     bundle = render_hand_bundle(task_name, out / "bundle", width, height, seed)
     plan, perception = perceive_hand(bundle, keypoints)
+    return execute_hand_plan(embodiment, task_name, bundle, plan, perception, out, video, seed)
+
+
+def execute_hand_plan(
+    embodiment: Embodiment,
+    task_name: str,
+    bundle: Path,
+    plan: ToolPlan,
+    perception: dict[str, Any],
+    out: Path,
+    video: bool = False,
+    seed: int = 0,
+) -> dict[str, Any]:
+    """Retarget + IK the perceived `plan` of a rendered `bundle`, check it for collisions and
+    execute it in MuJoCo; writes `out/report.json` (did the object move?) and returns it."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
     with np.load(bundle / "ground_truth.npz", allow_pickle=False) as gt:
         T_gt = gt["T_base_tcp"]
     wrist_err = np.linalg.norm(plan.tools[0].T_base_tcp[:, :3, 3] - T_gt[:, :3, 3], axis=1)

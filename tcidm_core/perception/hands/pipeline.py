@@ -101,6 +101,15 @@ def tcp0_from_landmarks(
 def perceive_hand(bundle: Path, keypoints: str = "mediapipe") -> tuple[ToolPlan, dict[str, Any]]:
     """Bundle -> ToolPlan with one tool `hand`; `keypoints` in `KEYPOINT_SOURCES`: perceived by
     MediaPipe (its `.task` file built by `./run`), or `oracle` (the bundle's ground truth)."""
+    plan, report, _ = perceive_hand_frames(bundle, keypoints)
+    return plan, report
+
+
+def perceive_hand_frames(
+    bundle: Path, keypoints: str = "mediapipe"
+) -> tuple[ToolPlan, dict[str, Any], np.ndarray]:
+    """`perceive_hand`, and which frames (N,) had keypoints of their own (MediaPipe found the
+    hand; the others hold the nearest earlier detection); all of them for the oracle."""
     if keypoints not in KEYPOINT_SOURCES:
         raise ConfigError(f"keypoints: {keypoints!r}; valid: {list(KEYPOINT_SOURCES)}")
     if keypoints == "mediapipe" and not mediapipe_available():
@@ -121,10 +130,10 @@ def perceive_hand(bundle: Path, keypoints: str = "mediapipe") -> tuple[ToolPlan,
     if gt_path.is_file():
         with np.load(gt_path, allow_pickle=False) as gt:
             kp_gt = gt["keypoints"]
-    detected = len(frames)
+    seen = np.ones(len(frames), dtype=bool)
     first_px = None
     if source == "mediapipe":
-        kp, detected, first_px = _mediapipe_keypoints(frames, handedness)
+        kp, seen, first_px = _mediapipe_keypoints(frames, handedness)
     elif kp_gt is None:
         raise BundleError(
             f"{bundle}: --keypoints oracle needs the bundle's ground_truth.npz (a rendered bundle); "
@@ -156,17 +165,17 @@ def perceive_hand(bundle: Path, keypoints: str = "mediapipe") -> tuple[ToolPlan,
         "track_ms_per_frame": track_ms,
         "tracked_points_min": int(track.n_points.min()),
         "keypoint_source": source,
-        "keypoint_frames_detected": int(detected),
+        "keypoint_frames_detected": int(seen.sum()),
         "keypoint_err_mm": kp_err,
     }
-    return plan, report
+    return plan, report, seen
 
 
 def _mediapipe_keypoints(
     frames: np.ndarray, handedness: str
-) -> tuple[np.ndarray, int, np.ndarray | None]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Per-frame wrist-frame keypoints (undetected frames hold the nearest earlier detection),
-    the number of frames with a detection, and the frame-0 landmark pixels (None if missed)."""
+    which frames had a detection, and the frame-0 landmark pixels (None if missed)."""
     from tcidm_core.perception.hands.landmarker import HandLandmarker, keypoints_in_wrist_frame
 
     landmarker = HandLandmarker()
@@ -187,7 +196,7 @@ def _mediapipe_keypoints(
         raise ToolNotVisibleError("MediaPipe found no hand in any frame")
     idx = np.maximum.accumulate(np.where(seen, np.arange(len(frames)), -1))
     idx[idx < 0] = int(np.flatnonzero(seen)[0])
-    return out[idx], int(seen.sum()), first_px
+    return out[idx], seen, first_px
 
 
 def is_hand_bundle(folder: Path) -> bool:
