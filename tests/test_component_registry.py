@@ -122,6 +122,7 @@ def test_the_built_in_backends_and_retargeters_load_through_their_hooks() -> Non
     assert records["benchmarks"].target == "tcidm_core.bench.plugin"
     assert sorted(registry.benchmarks) == [
         "gripper-head",
+        "hands",
         "ik",
         "metaworld",
         "parallel",

@@ -24,15 +24,10 @@ from typing import Any
 import numpy as np
 
 from tcidm_core.effector import HandState
+from tcidm_core.geometry import rotation_angle_rad
 from tcidm_core.hands import human
 
 NAN = float("nan")
-
-
-def rotation_error_deg(R_a: np.ndarray, R_b: np.ndarray) -> np.ndarray:
-    """(N,) angle of R_a^T R_b (deg) for (N, 3, 3) rotations."""
-    cos = (np.einsum("nij,nij->n", R_a, R_b) - 1.0) / 2.0
-    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
 
 
 def keypoint_metrics(bundle: Path, T_base_tcp: np.ndarray, kp_wrist: np.ndarray,
@@ -60,7 +55,7 @@ def keypoint_metrics(bundle: Path, T_base_tcp: np.ndarray, kp_wrist: np.ndarray,
         "kp_camera_mm": float(np.linalg.norm(kp_cam[s] - kp_cam_gt[s], axis=-1).mean() * mm),
         "wrist0_mm": float(pos[0]),
         "wrist_mm": float(pos.mean()),
-        "wrist_deg": float(rotation_error_deg(T_base_tcp[:, :3, :3], T_gt[:, :3, :3]).mean()),
+        "wrist_deg": float(np.degrees(rotation_angle_rad(T_base_tcp, T_gt)).mean()),
     }
 
 
