@@ -13,6 +13,7 @@ rad/frame^2) and ms per frame, one frame at a time in sequence.
 from __future__ import annotations
 
 import json
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -94,69 +95,78 @@ def _fmt(v: float, spec: str = ".1f") -> str:
     return "-" if v is None or not np.isfinite(v) else format(v, spec)
 
 
-def tables(rows: list[dict[str, Any]], retarget: list[dict[str, Any]], hands: list[str],
-           tasks: list[str], sources: list[str]) -> list[str]:  # fmt: skip
-    """Markdown tables of the scene rows and the retargeter rows, and the targets' verdicts."""
-    head = ("| hand | task | scenes | detected | kp err wrist mm | kp err camera mm | wrist mm | "
-            "wrist deg | wrist0 mm | success mediapipe | success oracle |")  # fmt: skip
-    out = [head, "|" + "---|" * (head.count("|") - 1)]
-    checks = []
+def _check(ok: bool) -> str:
+    return "PASS" if ok else "FAIL"
+
+
+SCENE_HEAD = (
+    "| hand | task | scenes | detected | kp err wrist mm | kp err camera mm | wrist mm | "
+    "wrist deg | wrist0 mm | success mediapipe | success oracle |"
+)
+METRICS = ("detection_rate", "kp_wrist_mm", "kp_camera_mm", "wrist_mm", "wrist_deg", "wrist0_mm")
+
+
+def scene_table(rows: list[dict[str, Any]], hands: list[str], tasks: list[str],
+                sources: list[str]) -> tuple[list[str], list[str]]:  # fmt: skip
+    """Markdown rows per hand x task (means over the scenes) and the targets' verdicts."""
+    out, checks = [SCENE_HEAD, "|" + "---|" * (SCENE_HEAD.count("|") - 1)], []
     for hand in hands:
         for task in tasks:
             rs = [r for r in rows if r["task"] == task]
-            m = {k: float(np.nanmean([r.get(k, np.nan) for r in rs])) if rs else np.nan
-                 for k in ("detection_rate", "kp_wrist_mm", "kp_camera_mm", "wrist_mm",
-                           "wrist_deg", "wrist0_mm")}  # fmt: skip
+            m = {k: float(np.nanmean([r.get(k, np.nan) for r in rs])) for k in METRICS}
             ok = {s: [r["runs"].get(hand, {}).get(s, {}).get("success", False) for r in rs]
                   for s in sources}  # fmt: skip
-            succ = {s: f"{sum(ok[s])}/{len(ok[s])} ({_pct(ok[s]):.0f} %)" for s in sources}
-            out.append(
-                f"| {hand} | {task} | {len(rs)} | {_fmt(m['detection_rate'] * 100)} % | "
-                f"{_fmt(m['kp_wrist_mm'])} | {_fmt(m['kp_camera_mm'])} | {_fmt(m['wrist_mm'])} | "
-                f"{_fmt(m['wrist_deg'])} | {_fmt(m['wrist0_mm'])} | "
-                f"{succ.get('mediapipe', '-')} | {succ.get('oracle', '-')} |"
-            )
-            if "mediapipe" in sources:
-                p, o = _pct(ok["mediapipe"]), _pct(ok.get("oracle", []))
-                verdict = [
-                    f"detection {m['detection_rate'] * 100:.1f} % (>= 95: {'PASS' if m['detection_rate'] >= 0.95 else 'FAIL'})",
-                    f"kp err wrist {m['kp_wrist_mm']:.1f} mm (<= 15: {'PASS' if m['kp_wrist_mm'] <= 15 else 'FAIL'})",
-                    f"success {p:.0f} % (>= 80: {'PASS' if p >= 80 else 'FAIL'})",
-                ]
-                if "oracle" in sources:
-                    verdict.append(
-                        f"oracle - perceived {o - p:+.0f} points (<= 10: {'PASS' if o - p <= 10 else 'FAIL'})"
-                    )
-                checks.append(f"{hand} {task}: " + "; ".join(verdict))
-    out += ["", "| hand | keypoints | retargeter | frames | tip err mm | tip p95 mm | jitter rad/frame^2 | ms / frame |",
-            "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+            succ = {s: f"{sum(v)}/{len(v)} ({_pct(v):.0f} %)" for s, v in ok.items()}
+            cells = [hand, task, str(len(rs)), f"{_fmt(m['detection_rate'] * 100)} %",
+                     *(_fmt(m[k]) for k in METRICS[1:]), succ.get("mediapipe", "-"),
+                     succ.get("oracle", "-")]  # fmt: skip
+            out.append("| " + " | ".join(cells) + " |")
+            if "mediapipe" not in sources:
+                continue
+            rate, kp, p = m["detection_rate"] * 100, m["kp_wrist_mm"], _pct(ok["mediapipe"])
+            verdict = [
+                f"detection {rate:.1f} % (>= 95: {_check(rate >= 95)})",
+                f"kp err wrist {kp:.1f} mm (<= 15: {_check(kp <= 15)})",
+                f"success {p:.0f} % (>= 80: {_check(p >= 80)})",
+            ]
+            if "oracle" in sources:
+                gap = _pct(ok["oracle"]) - p
+                verdict.append(f"oracle - perceived {gap:+.0f} points (<= 10: {_check(gap <= 10)})")
+            checks.append(f"{hand} {task}: " + "; ".join(verdict))
+    return out, checks
+
+
+def retarget_table(retarget: list[dict[str, Any]], hands: list[str]) -> tuple[list[str], list[str]]:
+    """Markdown rows per hand x keypoint sequences x retargeter, and the targets' verdicts."""
+    out = [
+        "| hand | keypoints | retargeter | frames | tip err mm | tip p95 mm | jitter rad/frame^2 "
+        "| ms / frame |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for r in retarget:
+        head = f"| {r['hand']} | {r['source']} | {r['retargeter']} |"
         if "error" in r:
-            out.append(
-                f"| {r['hand']} | {r['source']} | {r['retargeter']} | {r['error']} | | | | |"
-            )
-            continue
-        out.append(
-            f"| {r['hand']} | {r['source']} | {r['retargeter']} | {r['frames']} | {r['tip_mm']:.2f} | "
-            f"{r['tip_p95_mm']:.2f} | {r['jitter']:.4f} | {r['ms_per_frame']:.3f} |"
-        )
+            out.append(f"{head} {r['error']} | | | | |")
+        else:
+            out.append(f"{head} {r['frames']} | {r['tip_mm']:.2f} | {r['tip_p95_mm']:.2f} | "
+                       f"{r['jitter']:.4f} | {r['ms_per_frame']:.3f} |")  # fmt: skip
+    checks = []
     for hand in hands:
         for source in dict.fromkeys(r["source"] for r in retarget):
-            by = {
-                r["retargeter"]: r for r in retarget if r["hand"] == hand and r["source"] == source
-            }
+            by = {r["retargeter"]: r for r in retarget
+                  if r["hand"] == hand and r["source"] == source}  # fmt: skip
             dex = [r for k, r in by.items() if k.startswith("dex-") and "error" not in r]
             if not dex or "learned" not in by:
                 continue
-            best = min(dex, key=lambda r: r["tip_mm"])
-            d, ln = best["tip_mm"], by["learned"]
-            speed = min(r["ms_per_frame"] for r in dex) / ln["ms_per_frame"]
+            best, learned = min(dex, key=lambda r: r["tip_mm"]), by["learned"]
+            gap = learned["tip_mm"] - best["tip_mm"]
+            speed = min(r["ms_per_frame"] for r in dex) / learned["ms_per_frame"]
             checks.append(
-                f"{hand} {source}: learned - best dex-retargeting ({best['retargeter']}) tip error "
-                f"{ln['tip_mm'] - d:+.2f} mm (<= 0: {'PASS' if ln['tip_mm'] <= d else 'FAIL'}); "
-                f"{speed:.0f}x faster per frame than the fastest (>= 10: {'PASS' if speed >= 10 else 'FAIL'})"
+                f"{hand} {source}: learned - best dex-retargeting ({best['retargeter']}) tip "
+                f"error {gap:+.2f} mm (<= 0: {_check(gap <= 0)}); {speed:.0f}x faster per frame "
+                f"than the fastest (>= 10: {_check(speed >= 10)})"
             )
-    return out + [""] + checks
+    return out, checks
 
 
 def run(registry: Registry, hands: str | None, tasks: str | None, scenes: int,
@@ -188,7 +198,12 @@ def run(registry: Registry, hands: str | None, tasks: str | None, scenes: int,
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
             rows = list(pool.map(run_scene, *zip(*jobs)))
     else:
-        rows = [run_scene(*job) for job in jobs]
+        rows = []
+        for job in jobs:
+            rows.append(run_scene(*job))
+            print(
+                f"  scene {job[0]} {job[1]}: {time.perf_counter() - start:.0f} s", file=sys.stderr
+            )
     scene_s = time.perf_counter() - start
     sequences: dict[str, list[np.ndarray]] = {}
     perceived = [r["keypoints"] for r in rows if r["keypoints"] is not None]
@@ -206,12 +221,19 @@ def run(registry: Registry, hands: str | None, tasks: str | None, scenes: int,
         "retargeters": retarget,
     }  # fmt: skip
     (out / "results.json").write_text(json.dumps(results, indent=1) + "\n")
+    scene_rows, scene_checks = scene_table(rows, hand_list, task_list, sources)
+    retarget_rows, retarget_checks = retarget_table(retarget, hand_list)
     lines = [
         f"Hands benchmark: {scenes} randomized scene(s) per task, seeds {seeds[0]}-{seeds[-1]} "
         f"(--first-seed {first}), {width}x{height}, keypoints {','.join(sources)}; "
         f"{scene_s:.0f} s of scenes",
         "",
-        *tables(rows, retarget, hand_list, task_list, sources),
+        *scene_rows,
+        "",
+        *retarget_rows,
+        "",
+        *scene_checks,
+        *retarget_checks,
         "",
         "per scene (task seed: detected %, kp err wrist mm, wrist mm; per hand mediapipe/oracle "
         "success):",
