@@ -112,7 +112,11 @@ def hand_urdf(hand: RobotHand) -> str:
         follower = robot.find(f"joint[@name='{c.follower}']")
         assert follower is not None  # every coupled joint is a body's joint, written above
         ET.SubElement(
-            follower, "mimic", joint=c.leader, multiplier=repr(float(c.a1)), offset=repr(float(c.a0))
+            follower,
+            "mimic",
+            joint=c.leader,
+            multiplier=repr(float(c.a1)),
+            offset=repr(float(c.a0)),
         )
     for s in range(m.nsite):
         name, body = m.site(s).name, int(m.site_bodyid[s])
