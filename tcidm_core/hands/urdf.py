@@ -5,8 +5,8 @@ e.g. the fingertips and `tcp`), one `revolute` / `prismatic` joint per MuJoCo hi
 (named as the joint: origin, axis and range as compiled), and a `<mimic>` per joint coupling
 (`follower = a0 + a1 * leader`, rad). A link's frame is its body's frame moved to the joint
 anchor (`jnt_pos`), so every joint sits at its child link's origin as URDF wants. Inertials are
-the body's compiled mass and principal inertia. No geometry: the file is for kinematics
-(`tcidm_core.hands.dexretarget`).
+the body's compiled mass and principal inertia. No geometry, and `effort` / `velocity` are 0
+(not modelled): the file is for kinematics (`tcidm_core.hands.dexretarget`).
 """
 
 from __future__ import annotations
