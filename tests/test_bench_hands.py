@@ -61,3 +61,24 @@ def test_one_scene_one_hand_gives_the_tables_and_results(
     for name in ("learned", "optimisation"):
         assert tips["open/close", name]["tip_mm"] < 20.0
         assert tips["open/close", name]["ms_per_frame"] > 0.0
+
+
+def test_without_dex_retargeting_its_rows_say_how_to_install_it(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import tcidm_core.hands.dexretarget as dex
+    from tcidm_core.hands.bench import open_close_sequences
+    from tcidm_core.hands.bench_hands import retarget_table, retargeter_rows
+    from tcidm_core.hands.commands import hand_embodiment
+    from tcidm_core.registry import load_registry
+
+    monkeypatch.setattr(dex, "dex_retargeting_available", lambda: False)
+    emb = hand_embodiment(load_registry(), "inspire_rh56")
+    rows = retargeter_rows(emb, {"open/close": list(open_close_sequences(1, frames=20))})
+    by = {r["retargeter"]: r for r in rows}
+    assert by["dex-vector"]["error"] == by["dex-dexpilot"]["error"]
+    assert by["dex-vector"]["error"] == "not installed (pip install 'tcidm[dexretarget]')"
+    assert by["learned"]["frames"] == by["optimisation"]["frames"] == 20
+    lines, checks = retarget_table(rows, ["inspire_rh56"])
+    assert "| inspire_rh56 | open/close | dex-vector | not installed (pip install" in lines[4]
+    assert checks == []  # nothing to compare the learned one with

@@ -23,7 +23,7 @@ from tcidm_core.hands.targets import tip_targets
 from tcidm_core.hands.urdf import write_hand_urdf
 
 OPTIMISERS = ("vector", "dexpilot")
-INSTALL = "pip install 'tcidm[dexretarget]' (dex_retargeting from PyPI)"
+INSTALL = "pip install 'tcidm[dexretarget]'"  # dex_retargeting from PyPI
 
 
 def dex_retargeting_available() -> bool:
