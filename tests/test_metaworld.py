@@ -182,10 +182,11 @@ def test_the_joint_filter_follows_the_experts_abrupt_turns(robot, tmp_path) -> N
 
 
 def test_the_closing_fingers_read_closed_seen_from_above(robot, tmp_path) -> None:  # type: ignore[no-untyped-def]
-    """The corner3 camera sees the thin white and cyan fingers from above; the arm fit's colour
-    models at the plugin's 32 bins per channel read them closing (the opening passes the
-    binary command's 0.8 of the stroke by frame 5), at 64 bins they read as background and
-    the opening stays near open (2026-12-24, seed 3: 64 mm at frame 4 vs 84 mm)."""
+    """The corner3 camera sees the thin white and cyan fingers from above, closing their stroke
+    in 3-4 frames. At the plugin's 32 colour bins and 3 cm per frame for the opening the fit
+    follows them (2026-12-24, window-close seed 3: 88 84 71 56 37 17 mm vs the truth's 88 83 70
+    52 31 16); at 1 cm per frame it lags (88 86 77 66 61 54), and at 64 bins the fingers read as
+    background and the opening stays near open (88 88 86 86 86 85)."""
     import dataclasses
 
     from tcidm_core.metaworld.film import FilmOptions, film_expert
@@ -199,10 +200,15 @@ def test_the_closing_fingers_read_closed_seen_from_above(robot, tmp_path) -> Non
     truth = GroundTruth.load(tmp_path / "b").aperture_m
     assert truth[5] < 0.02  # the expert closes its fingers at the start
     settings = perception_settings(robot.config.table("perception"))
-    assert settings.arm_colour_bins == 32
+    assert (settings.arm_colour_bins, settings.arm_opening_sd_m) == (32, 0.03)
     close_m = 0.8 * robot.gripper_stroke_m("gripper")
-    for bins, reads_closed in ((32, True), (64, False)):
-        run = dataclasses.replace(settings, arm_colour_bins=bins)
-        aperture = perceive(load_bundle(tmp_path / "b"), robot, run).plan.tools[0].effector
-        closed = np.asarray(aperture.aperture_m)[5:] < close_m
-        assert bool(closed.all()) is reads_closed, (bins, aperture.aperture_m)
+    aperture = {}
+    for bins, sd_m in ((32, 0.03), (32, 0.01), (64, 0.01)):
+        run = dataclasses.replace(settings, arm_colour_bins=bins, arm_opening_sd_m=sd_m)
+        plan = perceive(load_bundle(tmp_path / "b"), robot, run).plan.tools[0]
+        aperture[bins, sd_m] = np.asarray(plan.effector.aperture_m)
+    shipped = aperture[32, 0.03]
+    assert np.abs(shipped - truth)[:6].max() < 0.012, shipped
+    assert bool((shipped[3:] < close_m).all()), shipped
+    assert np.abs(aperture[32, 0.01] - truth)[:6].max() > 0.025, aperture[32, 0.01]
+    assert bool((aperture[64, 0.01] > close_m).all()), aperture[64, 0.01]
