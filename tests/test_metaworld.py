@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import mujoco
 import numpy as np
 import pytest
@@ -121,11 +123,12 @@ def test_oracle_replay_of_an_easy_task_succeeds(robot, tmp_path) -> None:  # typ
     assert result.execution.tcp_err_m.mean() < 0.05  # 3.6 cm measured (pushing the drawer)
 
 
-def test_the_held_orientation_keeps_the_wrist_from_the_video(robot, tmp_path) -> None:  # type: ignore[no-untyped-def]
-    """Meta-World's mocap holds the Sawyer's hand orientation and the plugin declares it
-    (`[perception] hold_orientation_sd_deg`); from a push video (frame-0 depth only) the arm
-    fit then places the TCP better than with a free wrist (2026-12-24, push-v3 seed 5 at 240 px:
-    0.92 cm / 3.6 deg mean held, 1.79 cm / 4.9 deg free)."""
+def _film_and_perceive(  # type: ignore[no-untyped-def]
+    robot, task: str, seed: int, camera: str, folder, overrides: list[dict[str, Any]]
+) -> list[tuple[float, float, float]]:
+    """Film `task` / `seed` from `camera` at 240 px (frame-0 depth) into `folder`, then perceive
+    it with the plugin's `[perception]` settings updated by each of `overrides`: per override the
+    TCP's mean position error (cm), mean and largest rotation error (deg)."""
     import dataclasses
 
     from tcidm_core.geometry import pose_errors
@@ -135,18 +138,31 @@ def test_the_held_orientation_keeps_the_wrist_from_the_video(robot, tmp_path) ->
     from tcidm_core.perception.settings import perception_settings
     from tcidm_core.render.ground_truth import GroundTruth
 
-    options = FilmOptions(camera="corner", width=240, height=240, depth="f0")
-    film_expert(robot, "push-v3", 5, tmp_path / "b", options)
-    truth = GroundTruth.load(tmp_path / "b")
+    film_expert(robot, task, seed, folder, FilmOptions(camera=camera, width=240, height=240))
+    truth = GroundTruth.load(folder)
     settings = perception_settings(robot.config.table("perception"))
-    assert settings.hold_orientation_sd_deg > 0
-    errors = {}
-    for hold in (settings.hold_orientation_sd_deg, 0.0):
-        run = dataclasses.replace(settings, hold_orientation_sd_deg=hold)
-        plan = perceive(load_bundle(tmp_path / "b"), robot, run).plan.tools[0]
+    errors = []
+    for changes in overrides:
+        run = dataclasses.replace(settings, **changes)
+        plan = perceive(load_bundle(folder), robot, run).plan.tools[0]
         dp, dr = pose_errors(plan.T_base_tcp, truth.T_base_tcp)
-        errors[hold > 0] = (100 * dp.mean(), np.degrees(dr).mean(), np.degrees(dr).max())
-    (held_cm, held_deg, held_max), (free_cm, free_deg, _) = errors[True], errors[False]
+        errors.append(
+            (100 * float(dp.mean()), float(np.degrees(dr).mean()), float(np.degrees(dr).max()))
+        )
+    return errors
+
+
+def test_the_held_orientation_keeps_the_wrist_from_the_video(robot, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """Meta-World's mocap holds the Sawyer's hand orientation and the plugin declares it
+    (`[perception] hold_orientation_sd_deg`); from a push video (frame-0 depth only) the arm
+    fit then places the TCP better than with a free wrist (2026-12-24, push-v3 seed 5 at 240 px:
+    0.92 cm / 3.6 deg mean held, 1.79 cm / 4.9 deg free)."""
+    hold = robot.config.table("perception")["hold_orientation_sd_deg"]
+    assert hold > 0
+    errors = _film_and_perceive(
+        robot, "push-v3", 5, "corner", tmp_path / "b", [{}, {"hold_orientation_sd_deg": 0.0}]
+    )
+    (held_cm, held_deg, held_max), (free_cm, free_deg, _) = errors
     assert held_cm < 1.5 and held_deg < 5.0 and held_max < 10.0, errors
     assert held_cm < 0.7 * free_cm and held_deg < 0.85 * free_deg, errors
 
@@ -157,28 +173,12 @@ def test_the_joint_filter_follows_the_experts_abrupt_turns(robot, tmp_path) -> N
     prediction carries the old velocity past the reach's turn and the fit settles on a wrong
     arm (2026-12-24, reach-v3 seed 0 from corner2 at 240 px: 7.17 cm mean at 18, 1.98 cm at
     the plugin's 120)."""
-    import dataclasses
-
-    from tcidm_core.geometry import pose_errors
-    from tcidm_core.metaworld.film import FilmOptions, film_expert
-    from tcidm_core.perception.bundle import load_bundle
-    from tcidm_core.perception.pipeline import perceive
-    from tcidm_core.perception.settings import perception_settings
-    from tcidm_core.render.ground_truth import GroundTruth
-
-    options = FilmOptions(camera="corner2", width=240, height=240, depth="f0")
-    film_expert(robot, "reach-v3", 0, tmp_path / "b", options)
-    truth = GroundTruth.load(tmp_path / "b")
-    settings = perception_settings(robot.config.table("perception"))
-    assert settings.arm_accel_sd_rad_s2 > 18.0
-    errors = {}
-    for accel in (settings.arm_accel_sd_rad_s2, 18.0):
-        run = dataclasses.replace(settings, arm_accel_sd_rad_s2=accel)
-        plan = perceive(load_bundle(tmp_path / "b"), robot, run).plan.tools[0]
-        dp, _ = pose_errors(plan.T_base_tcp, truth.T_base_tcp)
-        errors[accel] = 100 * dp.mean()
-    assert errors[settings.arm_accel_sd_rad_s2] < 3.0, errors
-    assert errors[settings.arm_accel_sd_rad_s2] < 0.5 * errors[18.0], errors
+    assert robot.config.table("perception")["arm_accel_sd_rad_s2"] > 18.0
+    errors = _film_and_perceive(
+        robot, "reach-v3", 0, "corner2", tmp_path / "b", [{}, {"arm_accel_sd_rad_s2": 18.0}]
+    )
+    (shipped_cm, _, _), (default_cm, _, _) = errors
+    assert shipped_cm < 3.0 and shipped_cm < 0.5 * default_cm, errors
 
 
 def test_the_closing_fingers_read_closed_seen_from_above(robot, tmp_path) -> None:  # type: ignore[no-untyped-def]
