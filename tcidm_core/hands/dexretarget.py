@@ -52,27 +52,28 @@ class DexRetargeter:
             raise MissingDependencyError(f"dex-retargeting is not installed: {INSTALL}") from None
         self.hand = hand
         self.kind = f"dex-{optimiser}"
-        folder = Path(urdf_dir) if urdf_dir is not None else Path(tempfile.mkdtemp("-tcidm-urdf"))
-        urdf = write_hand_urdf(hand, folder / f"{hand.name}.urdf")
-        spec = hand.spec
-        cfg: dict[str, Any] = {
-            "type": optimiser,
-            "urdf_path": str(urdf),
-            "target_joint_names": list(hand.driving_joints),
-            "low_pass_alpha": -1.0,  # no filter
-        }
-        if optimiser == "vector":
-            cfg |= {
-                "target_origin_link_names": list(spec.root_bodies),
-                "target_task_link_names": list(spec.tip_sites),
-                "target_link_human_indices": np.stack([human.ROOT_IDS, human.TIP_IDS]),
+        with tempfile.TemporaryDirectory(suffix="-tcidm-urdf") as tmp:  # read once, by build()
+            folder = Path(urdf_dir) if urdf_dir is not None else Path(tmp)
+            urdf = write_hand_urdf(hand, folder / f"{hand.name}.urdf")
+            spec = hand.spec
+            cfg: dict[str, Any] = {
+                "type": optimiser,
+                "urdf_path": str(urdf),
+                "target_joint_names": list(hand.driving_joints),
+                "low_pass_alpha": -1.0,  # no filter
             }
-        else:
-            cfg |= {
-                "wrist_link_name": spec.base_body,
-                "finger_tip_link_names": list(spec.tip_sites),
-            }
-        self._seq = RetargetingConfig.from_dict(cfg).build()
+            if optimiser == "vector":
+                cfg |= {
+                    "target_origin_link_names": list(spec.root_bodies),
+                    "target_task_link_names": list(spec.tip_sites),
+                    "target_link_human_indices": np.stack([human.ROOT_IDS, human.TIP_IDS]),
+                }
+            else:
+                cfg |= {
+                    "wrist_link_name": spec.base_body,
+                    "finger_tip_link_names": list(spec.tip_sites),
+                }
+            self._seq = RetargetingConfig.from_dict(cfg).build()
         names = self._seq.joint_names
         self._idx = np.array([names.index(j) for j in hand.driving_joints])
         # DexPilot's vectors: origin / task indices into [wrist, tips in FINGERS order].
