@@ -262,7 +262,12 @@ def perceive(
         focus = np.mean([tr.T[:3, 3] for tr in trackers.values()], axis=0)
         depth, fit = depth_src.metric(t, gray, gray0, moving, camera.project(focus[None])[0][0])
         measurement = (
-            DepthMeasurement(depth, depth_src.sigma_rel, corr_px=depth_src.corr_px)
+            DepthMeasurement(
+                depth,
+                depth_src.sigma_rel,
+                corr_px=depth_src.corr_px,
+                frame_corr=depth_src.frame_corr,
+            )
             if depth is not None and t > 0
             else None
         )

@@ -48,6 +48,10 @@ class DepthSource:
         """The last `metric` depth's relative error (1 sigma) on the static background."""
         self.corr_px: float | None = None
         """The correlation length (px) of that error (None: not measured)."""
+        self.frame_corr = 0.0
+        """Frame-to-frame correlation of that error (`error_frame_correlation`), a running mean."""
+        self._error_prev: np.ndarray | None = None
+        self._corr_frames = 0
         mode = settings.depth_mode
         if mode == "auto":
             mode = "per_frame" if bundle.relative_depth is not None else "frame0"
@@ -108,12 +112,36 @@ class DepthSource:
             if np.count_nonzero(keep & near) >= 100:
                 keep &= near
         s, d = self._fit(rel_t[keep], d0[keep])
-        z = self._apply(rel_t[keep], s, d).astype(np.float64)
-        e = (z - d0[keep]) / d0[keep]
-        self.sigma_rel = float(1.4826 * np.median(np.abs(e - np.median(e)))) if e.size else 1.0
+        error = self._error(rel_t, s, d, d0, keep)
+        finite = error[np.isfinite(error)]
+        self.sigma_rel = (
+            float(1.4826 * np.median(np.abs(finite - np.median(finite)))) if finite.size else 1.0
+        )
+        if self._error_prev is None:  # frame 0's own error at the same samples, fitted alike
+            rel_0 = sample_at(self.bundle.relative_depth[0], uv)
+            keep_0 = keep & np.isfinite(rel_0) & (rel_0 != 0)
+            if np.count_nonzero(keep_0) >= 50:
+                s0, d0_shift = self._fit(rel_0[keep_0], d0[keep_0])
+                self._error_prev = self._error(rel_0, s0, d0_shift, d0, keep_0)
+        rho = error_frame_correlation(error, self._error_prev)
+        if rho is not None:
+            rate = FRAME_CORR_RATE if self._corr_frames else 1.0
+            self.frame_corr += rate * (rho - self.frame_corr)
+            self._corr_frames += 1
+        self._error_prev = error
         metric = self._apply(rel, s, d)
         self.corr_px = error_correlation_px(metric, self.bundle.depth0_m, moving)
         return metric, (s, d)
+
+    def _error(
+        self, rel: np.ndarray, s: float, d: float, d0: np.ndarray, keep: np.ndarray
+    ) -> np.ndarray:
+        """Relative error of the aligned depth against frame 0's at the `keep` samples (NaN
+        elsewhere)."""
+        error = np.full(rel.shape[0], np.nan)
+        z = self._apply(rel[keep], s, d).astype(np.float64)
+        error[keep] = (z - d0[keep]) / d0[keep]
+        return error
 
     def _fit(self, rel: np.ndarray, metric: np.ndarray) -> tuple[float, float]:
         if self.bundle.relative_kind == "disparity":
@@ -127,6 +155,33 @@ class DepthSource:
             out = np.where(out > 1e-6, 1.0 / np.maximum(out, 1e-6), 0.0)
         out = np.where((rel != 0) & np.isfinite(out) & (out > 0), out, 0.0)
         return out.astype(np.float32)
+
+
+FRAME_CORR_RATE = 0.2
+"""Weight of each frame's correlation in `DepthSource.frame_corr`'s running mean."""
+FRAME_CORR_MAX = 0.95
+
+
+def error_frame_correlation(error: np.ndarray, previous: np.ndarray | None) -> float | None:
+    """Correlation (0 .. `FRAME_CORR_MAX`) between two frames' relative depth errors at the same
+    background samples (NaN: not background in that frame), robust to flying pixels (samples
+    beyond 3 robust sigmas in either frame are left out); None when fewer than 50 samples are background in both. A
+    video-depth model's error persists from frame to frame (the same scene, the same mistakes),
+    so successive frames do not measure the arm independently."""
+    if previous is None:
+        return None
+    both = np.isfinite(error) & np.isfinite(previous)
+    for x in (error, previous):
+        centre = np.median(x[both]) if both.any() else 0.0
+        spread = 3.0 * 1.4826 * float(np.median(np.abs(x[both] - centre))) if both.any() else 0.0
+        both &= np.abs(np.nan_to_num(x - centre)) <= spread + 1e-12
+    if both.sum() < 50:
+        return None
+    a, b = error[both] - error[both].mean(), previous[both] - previous[both].mean()
+    denom = float(np.sqrt(np.sum(a * a) * np.sum(b * b)))
+    if denom < 1e-18:
+        return 0.0
+    return float(np.clip(np.sum(a * b) / denom, 0.0, FRAME_CORR_MAX))
 
 
 def error_correlation_px(

@@ -5,16 +5,22 @@ frequencies (a few per cent over a tenth of the image), is blurred and wrong at 
 the error level differs from clip to clip. So each sample of the arm's surface enters the joint
 fit as a point-to-plane residual (m) along its surface normal,
 
-    r_i = n_i . (X_obs(u_i) - X_model(u_i)),    sigma_i^2 = (N / M) (sigma_rel z_i)^2 + floor_m^2,
+    r_i = n_i . (X_obs(u_i) - X_model(u_i)),
+    sigma_i^2 = (1 + rho) / (1 - rho) (N / M) (sigma_rel z_i)^2 + floor_m^2,
 
 weighed by 1 / sigma_i^2 under a Huber loss (knee 2 sigma_i), where `sigma_rel` is the depth's
 own relative error measured on the static background of that frame (`DepthSource`), N the
 number of samples and M the number of independent patches they cover: that error is spatially
 correlated (over `corr_px`, a tenth of the image by default, the shortest length a video-depth
 model's smooth error fields have), so the N samples carry as much as M, while the floor (the
-model's own inexactness) averages out. Exact depth then pins the arm to millimetres; depth a few
-per cent off holds it only as well as a few centimetres per patch can. Samples
-the depth puts well in front of the model (an occluder, a held object) are dropped.
+model's own inexactness) averages out. It is correlated in time as well (`rho`, its
+frame-to-frame correlation on the background, `DepthSource.frame_corr`): the joint filter
+combines many frames, and an error that persists with correlation rho from frame to frame
+averages out as slowly as (1 + rho) / (1 - rho) times fewer independent frames would (an AR(1)
+error). Exact depth then pins the arm to millimetres; depth a few per cent off, with errors that
+persist, weighs little beside the silhouette (on 6 development scenes with 1 % correlated
+relative depth, rho 0.8, it had pulled the arm fit 1-5 cm off). Samples the depth puts well in
+front of the model (an occluder, a held object) are dropped.
 
 Frames: points in the base frame (m); the camera is OpenCV optical.
 """
@@ -41,6 +47,8 @@ class DepthMeasurement:
     """Samples the depth puts this much (plus 3 sigma) in front of the model are dropped."""
     corr_px: float | None = None
     """Correlation length (px) of the depth's error (None: a tenth of the image width)."""
+    frame_corr: float = 0.0
+    """Frame-to-frame correlation (0 .. < 1) of the depth's error."""
 
 
 @dataclass(frozen=True)
@@ -102,7 +110,8 @@ def normal_equations(
     r = np.sum(nrm * (X_obs - X_model[ok]), axis=1)
     corr_px = depth.corr_px or 0.1 * camera.width
     patches = float(np.clip(samples.area_px / corr_px**2, 1.0, used))
-    s = np.sqrt(used / patches * sigma_corr[ok] ** 2 + depth.floor_m**2)
+    persists = (1.0 + depth.frame_corr) / (1.0 - depth.frame_corr)
+    s = np.sqrt(persists * used / patches * sigma_corr[ok] ** 2 + depth.floor_m**2)
     knee = 2.0 * np.sqrt(sigma_corr[ok] ** 2 + depth.floor_m**2)
     w = np.minimum(1.0, knee / np.maximum(np.abs(r), 1e-12)) / s**2
     J = np.einsum("ni,nij->nj", nrm, jacobians[ok])
