@@ -100,6 +100,11 @@ class Embodiment(ABC):
         """Full opening (m) of the gripper that carries `tool`; None when it is not a gripper."""
         return None
 
+    def gripper_closed_m(self, tool: str) -> float:
+        """Smallest opening (m) the gripper that carries `tool` reaches with nothing between its
+        fingers (0 where the pads meet); perception's tool models span it to the stroke."""
+        return 0.0
+
     def gripper_head_weights(self, tool: str) -> Path | None:
         """The learned aperture head this plugin ships for `tool` (safetensors), if any."""
         return None

@@ -212,3 +212,28 @@ def test_the_closing_fingers_read_closed_seen_from_above(robot, tmp_path) -> Non
     assert bool((shipped[3:] < close_m).all()), shipped
     assert np.abs(aperture[32, 0.01] - truth)[:6].max() > 0.025, aperture[32, 0.01]
     assert bool((aperture[64, 0.01] > close_m).all()), aperture[64, 0.01]
+
+
+def test_the_fingers_reopen_after_the_press(robot, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """The Sawyer's fingers stop 18 mm apart (`gripper_closed_m`); the fit's finger models span
+    that to the stroke. Models below it all looked alike, so a fit that slid among them had no
+    way back: on button-press-wall (closed at the start, reopened at frame 17-19) the opening
+    stayed at 9 mm to the end in all nine MT50 runs of 2026-12-24 (3 seeds x 3 cameras), and
+    the task failed."""
+    from tcidm_core.metaworld.film import FilmOptions, film_expert
+    from tcidm_core.perception.bundle import load_bundle
+    from tcidm_core.perception.pipeline import perceive
+    from tcidm_core.perception.solve.tool_model import articulated_models
+    from tcidm_core.render.ground_truth import GroundTruth
+
+    levels = [m.aperture_m for m in articulated_models(robot, "gripper")]
+    assert levels[0] == pytest.approx(robot.gripper_closed_m("gripper"))
+    assert levels[-1] == pytest.approx(robot.gripper_stroke_m("gripper"))
+    film_expert(robot, "button-press-wall-v3", 0, tmp_path / "b", FilmOptions(camera="corner"))
+    truth = GroundTruth.load(tmp_path / "b").aperture_m
+    plan = perceive(load_bundle(tmp_path / "b"), robot).plan.tools[0]
+    closed = robot.grip_closed(np.asarray(plan.effector.aperture))
+    true_closed = robot.grip_closed(truth / robot.gripper_stroke_m("gripper"))
+    reopen = int(np.flatnonzero(true_closed)[-1]) + 1
+    assert true_closed[5] and not true_closed[reopen:].any()  # the expert's press and release
+    assert closed[5] and not closed[reopen + 2 :].any(), np.round(plan.effector.aperture, 2)

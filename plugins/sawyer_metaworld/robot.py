@@ -78,6 +78,9 @@ class SawyerMetaWorld(Embodiment):
     def gripper_stroke_m(self, tool: str) -> float | None:
         return gripper.STROKE_M if self.config.tools.get(tool) == "arm" else None
 
+    def gripper_closed_m(self, tool: str) -> float:
+        return gripper.CLOSED_M if self.config.tools.get(tool) == "arm" else 0.0
+
     def measure_effectors(self, model: mujoco.MjModel, data: mujoco.MjData) -> dict[str, float]:
         opening = gripper.opening_m(model, data)
         return {t: opening for t, arm in self.config.tools.items() if arm == "arm"}

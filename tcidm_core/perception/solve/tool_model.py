@@ -199,11 +199,14 @@ def cast_rays(
 
 
 def articulated_models(embodiment: Embodiment, tool: str, levels: int = 9) -> list[ToolModel]:
-    """Tool models over the effector's range (closed -> open); one model for a rigid tool."""
+    """Tool models over the effector's physical range (`gripper_closed_m` -> the stroke); one
+    model for a rigid tool. Levels below the closed opening would all look alike (the fingers
+    stop there): a fit that slid among them would find no way back."""
     stroke = embodiment.gripper_stroke_m(tool)
     if stroke is None:
         return [ToolModel(embodiment, tool)]
-    return [ToolModel(embodiment, tool, float(a)) for a in np.linspace(0.0, stroke, levels)]
+    closed = embodiment.gripper_closed_m(tool)
+    return [ToolModel(embodiment, tool, float(a)) for a in np.linspace(closed, stroke, levels)]
 
 
 def moving_part_samples(
