@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from randomized_clip import render_randomized_clip
 
 from tcidm_core.camera import PinholeCamera
 from tcidm_core.perception.depth.alignment import DepthSource, error_frame_correlation
@@ -113,24 +114,13 @@ def test_a_clip_whose_depth_error_persists_keeps_the_arm_on_the_silhouette() -> 
     from tcidm_core.perception.bundle import load_bundle
     from tcidm_core.perception.pipeline import perceive
     from tcidm_core.registry import load_registry
-    from tcidm_core.render import GroundTruth, render_bundle
-    from tcidm_core.render.depth_conditions import render_options_for
+    from tcidm_core.render import GroundTruth
 
-    franka = load_registry().create("franka_2f85")
-    options = render_options_for(
-        "affine_depth_1pct",
-        seed=92190114,
-        width=640,
-        height=480,
-        start_s=0.3,
-        duration_s=2.5,
-        scene="randomized",
-        gt_masks=False,
-    )
     with tempfile.TemporaryDirectory() as tmp:
-        folder = render_bundle(franka, Path(tmp) / "bundle", options)
+        folder = render_randomized_clip(Path(tmp) / "b", 92190114, (640, 480), start_s=0.3)
         bundle = load_bundle(folder)
         truth = GroundTruth.load(folder / "ground_truth.npz")
+    franka = load_registry().create("franka_2f85")
     result = perceive(bundle, franka)
     track = result.plan.tools[0]
     dp, _ = pose_errors(track.T_base_tcp, truth.T_base_tcp)

@@ -6,30 +6,20 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from randomized_clip import render_randomized_clip
 
 from tcidm_core.bench.perception import pose_errors
 from tcidm_core.bench.randomized import CONDITIONS, format_table
 from tcidm_core.perception.bundle import load_bundle
 from tcidm_core.perception.pipeline import perceive
 from tcidm_core.registry import load_registry
-from tcidm_core.render import GroundTruth, render_bundle
-from tcidm_core.render.depth_conditions import render_options_for
+from tcidm_core.render import GroundTruth
 
 
 @pytest.fixture(scope="module")
 def bundle_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    options = render_options_for(
-        "affine_depth_1pct",
-        seed=7,
-        width=320,
-        height=240,
-        start_s=1.5,
-        duration_s=2.5,
-        scene="randomized",
-        gt_masks=False,
-    )
-    franka = load_registry().create("franka_2f85")
-    return render_bundle(franka, tmp_path_factory.mktemp("randomized") / "bundle", options)
+    folder = tmp_path_factory.mktemp("randomized") / "bundle"
+    return render_randomized_clip(folder, seed=7, size=(320, 240), start_s=1.5)
 
 
 def test_a_randomized_clip_with_correlated_depth_error_stays_within_bounds(
