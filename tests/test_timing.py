@@ -108,3 +108,22 @@ def test_a_short_misread_while_carrying_is_removed_and_a_change_at_rest_is_kept(
     early = np.where(at_rest, 0.0, truth)
     kept, _ = align_to_rest(early, tool.T_base_tcp, plan.fps, max_lag_s=1.0)
     assert len(events(kept, threshold)) == len(events(early, threshold))
+
+
+def test_a_release_while_moving_survives_a_misread_last_frame() -> None:
+    """A reading in the last frames of a clip is not seen to hold: it is no grip change. On
+    the randomized scene 11011306 the release, read while the tool rose from the place, was
+    removed as a misread because the clip's last frame read closed again (the cube was carried
+    off); the same shape here: closed 10-61, open from 62 while the tool moves, the last frame
+    read closed."""
+    fps, n = 30.0, 90
+    x = np.cumsum([0.1 / fps if 20 <= k < 89 else 0.0 for k in range(n)])
+    T = np.tile(np.eye(4), (n, 1, 1))
+    T[:, 0, 3] = x
+    aperture = np.full(n, 0.6)
+    aperture[:10] = 1.0
+    aperture[62:] = 1.0
+    aperture[-1] = 0.75
+    cleaned, _ = align_to_rest(aperture, T, fps, max_lag_s=1.0)
+    assert [(e.frame, e.kind) for e in events(cleaned, 0.8)] == [(10, "close"), (62, "open")]
+    assert [e.kind for e in events(np.r_[np.ones(5), 0.0, 0.0], 0.5)] == []

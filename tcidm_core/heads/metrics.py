@@ -14,11 +14,12 @@ class Event:
 
 
 def events(aperture: np.ndarray, threshold: float, min_hold: int = 3) -> list[Event]:
-    """Crossings of `threshold` (normalised aperture) that then hold for `min_hold` frames."""
+    """Crossings of `threshold` (normalised aperture) that then hold for `min_hold` frames (a
+    crossing in the last `min_hold - 1` frames is not seen to hold, and is not one)."""
     closed = np.asarray(aperture) < threshold
     out: list[Event] = []
     state = bool(closed[0])
-    for i in range(1, closed.shape[0]):
+    for i in range(1, closed.shape[0] - min_hold + 1):
         if closed[i] != state and np.all(closed[i : i + min_hold] == closed[i]):
             state = bool(closed[i])
             out.append(Event(i, "close" if state else "open"))
