@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import io
+import tempfile
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -77,7 +79,9 @@ def test_urdf_refuses_a_body_with_two_joints(tmp_path) -> None:  # type: ignore[
 def test_dex_retargeting_reaches_the_fingertip_targets(optimiser: str, tmp_path) -> None:  # type: ignore[no-untyped-def]
     hand = RobotHand(INSPIRE)
     seq = open_close_sequences(1, frames=40)[0]
+    before = set(Path(tempfile.gettempdir()).glob("dex_retargeting-*"))
     ctrl = DexRetargeter(hand, optimiser, tmp_path)(seq)  # type: ignore[arg-type]
+    assert set(Path(tempfile.gettempdir()).glob("dex_retargeting-*")) == before  # nothing left
     assert ctrl.shape == (40, 6)
     assert np.all(ctrl >= hand.ctrl_range[:, 0]) and np.all(ctrl <= hand.ctrl_range[:, 1])
     err = tip_errors_m(hand, ctrl, seq).mean()

@@ -73,7 +73,12 @@ class DexRetargeter:
                     "wrist_link_name": spec.base_body,
                     "finger_tip_link_names": list(spec.tip_sites),
                 }
-            self._seq = RetargetingConfig.from_dict(cfg).build()
+            # build() copies the URDF into a folder of its own that it never removes: ours.
+            saved, tempfile.tempdir = tempfile.tempdir, tmp
+            try:
+                self._seq = RetargetingConfig.from_dict(cfg).build()
+            finally:
+                tempfile.tempdir = saved
         names = self._seq.joint_names
         self._idx = np.array([names.index(j) for j in hand.driving_joints])
         # DexPilot's vectors: origin / task indices into [wrist, tips in FINGERS order].
