@@ -160,20 +160,23 @@ class DepthSource:
 FRAME_CORR_RATE = 0.2
 """Weight of each frame's correlation in `DepthSource.frame_corr`'s running mean."""
 FRAME_CORR_MAX = 0.95
+"""Largest correlation taken (the depth then weighs 1/39 of a fresh measurement)."""
 
 
 def error_frame_correlation(error: np.ndarray, previous: np.ndarray | None) -> float | None:
     """Correlation (0 .. `FRAME_CORR_MAX`) between two frames' relative depth errors at the same
-    background samples (NaN: not background in that frame), robust to flying pixels (samples
-    beyond 3 robust sigmas in either frame are left out); None when fewer than 50 samples are background in both. A
+    background samples (NaN: not background in that frame); samples beyond 3 robust sigmas in
+    either frame (flying pixels) are left out; None when fewer than 50 samples remain. A
     video-depth model's error persists from frame to frame (the same scene, the same mistakes),
     so successive frames do not measure the arm independently."""
     if previous is None:
         return None
     both = np.isfinite(error) & np.isfinite(previous)
     for x in (error, previous):
-        centre = np.median(x[both]) if both.any() else 0.0
-        spread = 3.0 * 1.4826 * float(np.median(np.abs(x[both] - centre))) if both.any() else 0.0
+        if both.sum() < 50:
+            return None
+        centre = np.median(x[both])
+        spread = 3.0 * 1.4826 * float(np.median(np.abs(x[both] - centre)))
         both &= np.abs(np.nan_to_num(x - centre)) <= spread + 1e-12
     if both.sum() < 50:
         return None
