@@ -114,9 +114,7 @@ class DepthSource:
         s, d = self._fit(rel_t[keep], d0[keep])
         error = self._error(rel_t, s, d, d0, keep)
         finite = error[np.isfinite(error)]
-        self.sigma_rel = (
-            float(1.4826 * np.median(np.abs(finite - np.median(finite)))) if finite.size else 1.0
-        )
+        self.sigma_rel = robust_sigma(finite) if finite.size else 1.0
         if self._error_prev is None:  # frame 0's own error at the same samples, fitted alike
             rel_0 = sample_at(self.bundle.relative_depth[0], uv)
             keep_0 = keep & np.isfinite(rel_0) & (rel_0 != 0)
@@ -157,6 +155,11 @@ class DepthSource:
         return out.astype(np.float32)
 
 
+def robust_sigma(x: np.ndarray) -> float:
+    """Standard deviation of `x` from its median absolute deviation (a Gaussian's 1 sigma)."""
+    return float(1.4826 * np.median(np.abs(x - np.median(x))))
+
+
 FRAME_CORR_RATE = 0.2
 """Weight of each frame's correlation in `DepthSource.frame_corr`'s running mean."""
 FRAME_CORR_MAX = 0.95
@@ -176,7 +179,7 @@ def error_frame_correlation(error: np.ndarray, previous: np.ndarray | None) -> f
         if both.sum() < 50:
             return None
         centre = np.median(x[both])
-        spread = 3.0 * 1.4826 * float(np.median(np.abs(x[both] - centre)))
+        spread = 3.0 * robust_sigma(x[both])
         both &= np.abs(np.nan_to_num(x - centre)) <= spread + 1e-12
     if both.sum() < 50:
         return None
@@ -206,7 +209,7 @@ def error_correlation_px(
         return None
     e = np.where(mask, z / np.where(mask, z0, 1.0) - 1.0, 0.0)
     centre = float(np.median(e[mask]))
-    spread = 3.0 * 1.4826 * float(np.median(np.abs(e[mask] - centre))) + 1e-9
+    spread = 3.0 * robust_sigma(e[mask]) + 1e-9
     e = np.where(mask, np.clip(e - centre, -spread, spread), 0.0)  # flying pixels, holes
     e = np.where(mask, e - e[mask].mean(), 0.0)
     m = mask.astype(np.float64)
