@@ -13,7 +13,15 @@ from tcidm_core.effector import GripperState
 from tcidm_core.errors import ConfigError
 from tcidm_core.heads.aperture import estimate_aperture
 from tcidm_core.heads.config import GripperHeadConfig
-from tcidm_core.heads.held import GapBox, HeldEvidence, Motion, apply_held, held_evidence, motions
+from tcidm_core.heads.held import (
+    GapBox,
+    HeldEvidence,
+    Motion,
+    apply_held,
+    carry,
+    held_evidence,
+    motions,
+)
 from tcidm_core.heads.metrics import events
 from tcidm_core.heads.timing import align_to_rest, rest_mask
 from tcidm_core.perception.bundle import PlanBundle, load_bundle
@@ -133,6 +141,30 @@ def test_held_and_empty_motions_take_the_heads_own_levels() -> None:
     assert np.allclose(out, 1.0)
 
 
+def test_a_held_judgement_carries_on_until_the_head_reads_the_release() -> None:
+    # The head reads a carried cube as open (0.95) throughout, as behind an occluder bar; the
+    # co-motion evidence judged only the lift held. The unjudged transport after it is held too
+    # (the head reads no change), the retreat after the head reads the release is not.
+    a = np.array([1.0] * 10 + [0.95] * 10 + [0.93] * 20 + [0.6] * 10 + [1.0] * 10)
+    judged = [
+        Motion(0, 10, "empty", 5),
+        Motion(10, 20, "held", 8),
+        Motion(20, 40, "unknown", 0),
+        Motion(40, 50, "unknown", 0),
+        Motion(50, 60, "unknown", 0),
+    ]
+    carried = carry(a, judged)
+    assert [m.state for m in carried] == ["empty", "held", "held", "held", "unknown"]
+    assert [m.carried for m in carried] == [False, False, True, True, False]
+    out, _ = apply_held(a, carried)
+    assert np.allclose(out[10:40], 0.6)  # the held level the head read at 40-50
+    assert np.allclose(out[50:], 1.0)
+    # Never carried backwards, nor an empty judgement (the head's grasp misread stays its own).
+    back = carry(a[::-1].copy(), [Motion(0, 10, "unknown", 0), Motion(10, 20, "held", 8)])
+    assert back[0].state == "unknown"
+    assert carry(a, [Motion(0, 10, "empty", 5), Motion(10, 60, "unknown", 0)])[1].state == "unknown"
+
+
 def test_the_gripper_head_reports_what_it_judged(scene: tuple[PlanBundle, GroundTruth]) -> None:
     bundle, truth = scene
     franka = load_registry().create("franka_2f85", overrides=["effector.source=learned"])
@@ -167,3 +199,15 @@ def test_a_moving_camera_skips_the_check_with_a_warning(
     )
     assert "held" not in info
     assert any("held_check skipped: the bundle's camera_poses move" in w for w in warnings)
+
+
+def test_a_pause_between_two_held_motions_stays_closed() -> None:
+    # The head reads the carried cube open everywhere but at 20-30; the pause 30-35 between two
+    # motions judged held is not a release.
+    a = np.array([0.95] * 20 + [0.6] * 10 + [0.95] * 5 + [0.95] * 15)
+    judged = [Motion(0, 30, "held", 9), Motion(35, 50, "held", 9)]
+    out, changed = apply_held(a, judged)
+    assert np.allclose(out, 0.6)
+    assert [m.changed for m in changed] == [20, 20]
+    out, _ = apply_held(a, [Motion(0, 30, "held", 9), Motion(35, 50, "empty", 9)])
+    assert np.allclose(out[30:35], 0.95)  # before an empty motion the pause keeps its reading

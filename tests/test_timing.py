@@ -127,3 +127,16 @@ def test_a_release_while_moving_survives_a_misread_last_frame() -> None:
     cleaned, _ = align_to_rest(aperture, T, fps, max_lag_s=1.0)
     assert [(e.frame, e.kind) for e in events(cleaned, 0.8)] == [(10, "close"), (62, "open")]
     assert [e.kind for e in events(np.r_[np.ones(5), 0.0, 0.0], 0.5)] == []
+
+
+def test_a_two_frame_jitter_does_not_split_a_rest() -> None:
+    # The tool waits 0-70 but for a 2-frame twitch of the perceived pose at 40-42, then moves.
+    fps = 30.0
+    T = np.repeat(np.eye(4)[None], 100, axis=0)
+    T[40:42, 0, 3] = 0.015  # 15 mm and back
+    T[70:, 0, 3] = 0.1 * (np.arange(30) / fps)  # 10 cm/s from frame 70
+    rest = rest_mask(T, fps)
+    assert rest[5:65].all()  # one rest, the twitch inside it
+    assert not rest[80:].any()
+    T[40:46, 0, 3] = 0.02  # a real motion of 6 frames (0.2 s) does split it
+    assert not rest_mask(T, fps)[40:46].all()

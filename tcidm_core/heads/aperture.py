@@ -221,7 +221,7 @@ def _held(
     """`state` corrected where the video shows the gap between the fingers moving with the tool
     (held) or staying (empty) while the tool moves (`tcidm_core.heads.held`), what was judged per
     motion, and a warning per corrected motion."""
-    from tcidm_core.heads.held import GapBox, apply_held, held_evidence, motions
+    from tcidm_core.heads.held import GapBox, apply_held, carry, held_evidence, motions
     from tcidm_core.perception.solve.tool_model import ToolModel
 
     open_tool = ToolModel(embodiment, tool, stroke)
@@ -237,7 +237,7 @@ def _held(
         rest,
     )
     before = np.asarray(state.aperture, dtype=np.float64)
-    aperture, judged = apply_held(before, motions(rest, evidence))
+    aperture, judged = apply_held(before, carry(before, motions(rest, evidence)))
     info = {
         "aperture_before": [round(float(v), 4) for v in before],
         "motions": [
@@ -247,12 +247,15 @@ def _held(
                 "state": m.state,
                 "scored": m.scored,
                 "changed": m.changed,
+                "carried": m.carried,
             }
             for m in judged
         ],
     }
     warnings = [
-        f"frames {m.start}-{m.end - 1}: what is between the fingers "
+        f"frames {m.start}-{m.end - 1}: "
+        + ("unseen, and the head reads no grip change from a motion where " if m.carried else "")
+        + "what is between the fingers "
         + (
             "moved with the tool; the aperture read open there is set closed"
             if m.state == "held"

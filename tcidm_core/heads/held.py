@@ -20,8 +20,10 @@ shifts the warped pixels by a pixel or two. Pixels on the open tool's silhouette
 are dropped (they move with the tool whether it holds anything or not). Pairs never span a rest
 of the tool, where the grip may change.
 
-`motions` judges each stretch between two rests held, empty or unknown; `apply_held` makes an
-aperture agree with that judgement.
+`motions` judges each stretch between two rests held, empty or unknown; `carry` extends a held
+judgement to the unjudged stretches after it while the head reads no release (a grip changes
+only at a rest, and a head that misread one stretch misreads the next alike);
+`apply_held` makes an aperture agree with the result.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ import numpy as np
 
 from tcidm_core.camera import PinholeCamera
 from tcidm_core.geometry import rotation_angle_rad
+from tcidm_core.heads.metrics import MIN_EVENT_RANGE
 
 MIN_SHIFT_BOXES = 0.4
 """How far (box diameters in the image, mean over its corners) the box must move between the
@@ -253,6 +256,8 @@ class Motion:
     state: str
     scored: int
     changed: int = 0
+    carried: bool = False
+    """Whether `state` was carried over from a judged neighbour (`carry`), not judged here."""
 
 
 def motions(rest: np.ndarray, evidence: HeldEvidence) -> list[Motion]:
@@ -272,10 +277,42 @@ def motions(rest: np.ndarray, evidence: HeldEvidence) -> list[Motion]:
     return out
 
 
+CARRY_MARGIN = 0.3
+"""How far (share of the head's 5-95 % range) the head's median reading may move towards the
+other grip state before a carried judgement stops: beyond it the head read a grip change."""
+
+
+def carry(aperture: np.ndarray, judged: list[Motion]) -> list[Motion]:
+    """`judged` with each unknown motion after a motion judged held also judged held (`carried`)
+    until the head's median reading of `aperture` (N,) over a motion rises `CARRY_MARGIN` above the
+    most closed median seen since (the head read the release). Only held is carried, and only
+    forward: the heads' common misread is an object between the fingers read as open; an empty
+    judgement carried over a grasp the head missed, or a held one carried back over it, would
+    close or open the gripper at the wrong time."""
+    a = np.asarray(aperture, dtype=np.float64)
+    if not judged:
+        return []
+    lo, hi = np.percentile(a, [5.0, 95.0])
+    span = max(float(hi - lo), MIN_EVENT_RANGE)
+    out: list[Motion] = []
+    closed_ref: float | None = None  # the most closed median since the last held judgement
+    for m in judged:
+        med = float(np.median(a[m.start : m.end]))
+        if m.state != "unknown":
+            closed_ref = med if m.state == "held" else None
+        elif closed_ref is not None and med - closed_ref <= CARRY_MARGIN * span:
+            closed_ref = min(closed_ref, med)
+            m = Motion(m.start, m.end, "held", m.scored, m.changed, carried=True)
+        else:
+            closed_ref = None
+        out.append(m)
+    return out
+
+
 def apply_held(aperture: np.ndarray, judged: list[Motion]) -> tuple[np.ndarray, list[Motion]]:
-    """(aperture, motions with the frames changed): within a motion judged `held` every frame
-    read open takes the closed level; within one judged `empty` every frame read closed takes
-    the open level. The levels are the head's own median readings of closed (open) frames in
+    """(aperture, motions with the frames changed): within a motion judged `held` (and the rest
+    before it, if the motion before was held too) every frame read open takes the closed level;
+    within one judged `empty` every frame read closed takes the open level. The levels are the head's own median readings of closed (open) frames in
     such motions, else 0.5 (1.0)."""
     a = np.asarray(aperture, dtype=np.float64).copy()
     held = np.zeros(a.size, dtype=bool)
@@ -289,8 +326,11 @@ def apply_held(aperture: np.ndarray, judged: list[Motion]) -> tuple[np.ndarray, 
     closed_level = float(np.median(closed_reads)) if closed_reads.size >= 5 else 0.5
     open_level = float(np.median(open_reads)) if open_reads.size >= 5 else 1.0
     out: list[Motion] = []
+    prev_end, prev_held = 0, False
     for m in judged:
-        seg = a[m.start : m.end]
+        # A rest between two held motions holds too (no release was seen on either side).
+        seg = a[(prev_end if prev_held and m.state == "held" else m.start) : m.end]
+        prev_end, prev_held = m.end, m.state == "held"
         if m.state == "held":
             wrong = seg >= CLOSED_BELOW
             seg[wrong] = closed_level
@@ -299,5 +339,5 @@ def apply_held(aperture: np.ndarray, judged: list[Motion]) -> tuple[np.ndarray, 
             seg[wrong] = open_level
         else:
             wrong = np.zeros(seg.size, dtype=bool)
-        out.append(Motion(m.start, m.end, m.state, m.scored, int(wrong.sum())))
+        out.append(Motion(m.start, m.end, m.state, m.scored, int(wrong.sum()), m.carried))
     return a, out

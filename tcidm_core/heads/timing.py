@@ -34,6 +34,9 @@ MARGIN_S = 0.25
 """How long (s) before the end of the rest a moved transition crosses the mid-level."""
 LEAD_S = 0.4
 """How long (s) before its mid-level crossing a transition is taken to start."""
+MIN_MOTION_S = 0.15
+"""Shortest motion (s) between two rests: a shorter one is the perceived pose's jitter, and the
+rests on either side are one."""
 BLIP_S = 1.0
 """A grip change that reverts within this long (s) while the tool moves throughout is a misread."""
 
@@ -50,7 +53,12 @@ def rest_mask(T_base_tcp: np.ndarray, fps: float) -> np.ndarray:
     # Angle between consecutive rotations (trace formula), then smoothed like the positions.
     step = rotation_angle_rad(T[1:], T[:-1])
     rate = smooth(np.concatenate([step[:1], step]), sigma) * fps
-    return np.asarray((speed < REST_SPEED_M_S) & (rate < REST_RATE_RAD_S))
+    rest = np.asarray((speed < REST_SPEED_M_S) & (rate < REST_RATE_RAD_S))
+    edges = np.flatnonzero(np.diff(np.concatenate([[1], rest.astype(np.int8), [1]])))
+    for a, b in zip(edges[::2], edges[1::2]):  # [a, b): a motion
+        if 0 < a and b < n and b - a < MIN_MOTION_S * fps:
+            rest[a:b] = True
+    return rest
 
 
 def _rests(mask: np.ndarray, min_frames: int) -> list[tuple[int, int]]:
