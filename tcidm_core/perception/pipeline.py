@@ -319,7 +319,10 @@ def perceive(
             tr.trace.n_inliers.append(n_inl)
             tr.aperture_m.append(tr.opening_m)
             tr.trace.tracks_uv.append(tr.uv.copy())
-            tr.reseed(gray, tr.T, None if tool in arms else depth)
+            if tool in arms:  # anchored on the fitted model; occluders from frame 0's scene
+                tr.reseed(gray, tr.T, None, arms[tool].static_depth_m)
+            else:
+                tr.reseed(gray, tr.T, depth)
         prev = gray
         if progress is not None:
             progress(1)

@@ -83,10 +83,15 @@ class ArmJointFit:
         mask0 = self._full_mask()
         self.colours = ColourModel.from_mask(rgb0, mask0, self.band_px, o.colour_bins)
         local = LocalColours(o.colour_bins, o.local_reach_px * self.scale)
-        # Static occluders: frame-0 depth, except where the robot itself was (unknown behind it).
+        # Static occluders: frame-0 depth, except where the robot itself was seen (unknown
+        # behind it); where the depth lies in front of the posed model, it is the occluder's.
         occ = np.where(depth0_m > 0, depth0_m, np.inf).astype(np.float32)
-        occ[dilate(mask0, 4 * self.scale)] = np.inf
+        seen = mask0 & ~self._in_front(depth0_m, mask0, o.occluder_m)
+        occ[dilate(seen, 4 * self.scale)] = np.inf
         self.line_reader = ArmLineReader(self.arm, camera, o, occ, local)
+        self.static_depth_m = np.where(np.isfinite(occ), occ, 0.0).astype(np.float32)
+        """Frame 0's scene without the robot (H, W; m, 0 where the robot hid it): the static
+        occluders."""
         """The lines of the model as posed now; holds the static occluders' depth."""
         for step in self._steps()[1:]:
             self.line_reader.learn_local(rgb0, self.colours, step, 0.5)
@@ -95,6 +100,18 @@ class ArmJointFit:
         """Per step: the lines' mean offset (px) at frame 0, read as every later frame is."""
         for step in self._steps():
             self.bias_px.append(self._mean_offset(self.line_reader.lines(frame, step), step))
+
+    def _in_front(self, depth_m: np.ndarray, mask: np.ndarray, margin_m: float) -> np.ndarray:
+        """(H, W) bool: pixels of the model's silhouette `mask` (as posed now) where `depth_m`
+        lies over `margin_m` in front of the model's surface (something hides the robot)."""
+        v, u = np.nonzero(mask)
+        X, body, _ = self.arm.raycast(self.camera, np.column_stack([u, v]).astype(np.float64))
+        _, z_model = self.camera.project(X)
+        d = depth_m[v, u]
+        front = (body >= 0) & (d > 0) & (d < z_model - margin_m)
+        out = np.zeros(mask.shape, dtype=bool)
+        out[v[front], u[front]] = True
+        return out
 
     def _mean_offset(self, lines: ArmLines | None, step_px: float) -> float:
         """The lines' weighted mean offset (px; 0 without lines), under the fit's Huber loss

@@ -181,14 +181,22 @@ class ToolTracker:
         occluded_px[ys[before] + y, xs[before] + x] = True
         return mask, occluded_px
 
-    def reseed(self, gray: np.ndarray, T: np.ndarray, depth: np.ndarray | None) -> None:
-        """Drop the tracks next to an occluder, then add corners inside the eroded visible mask.
+    def reseed(
+        self,
+        gray: np.ndarray,
+        T: np.ndarray,
+        depth: np.ndarray | None,
+        static_depth_m: np.ndarray | None = None,
+    ) -> None:
+        """Drop the tracks next to an occluder, then add corners inside the eroded visible mask;
+        new tracks are anchored on `depth` (H, W; m) when given, else on the model at T.
 
         A Lucas-Kanade window that straddles an occluder's edge follows the edge, not the tool,
         and the forward-backward check does not notice: tracks within one window of occluded
-        model pixels go, and no new ones start there.
+        model pixels go, and no new ones start there. Occluders are read in `depth`, or without
+        it in `static_depth_m` (frame 0's scene without the robot, 0 where unknown).
         """
-        visible, occluded = self._visibility(T, depth)
+        visible, occluded = self._visibility(T, depth if depth is not None else static_depth_m)
         if occluded.any() and self.uv.shape[0]:
             near = dilate(occluded, _LK_WINDOW // 2 + 1)
             self._drop_outliers(np.flatnonzero(~sample_at(near, self.uv.astype(np.float64))))
