@@ -140,3 +140,26 @@ def test_a_two_frame_jitter_does_not_split_a_rest() -> None:
     assert not rest[80:].any()
     T[40:46, 0, 3] = 0.02  # a real motion of 6 frames (0.2 s) does split it
     assert not rest_mask(T, fps)[40:46].all()
+
+
+def test_a_release_read_late_survives_a_sag_in_the_last_frames() -> None:
+    """Randomized scene 12019800's shape: the release happens in the rest at the place (frames
+    50-75), the head reads it 15 frames late and weakly, then sags back across the mid-level in
+    the clip's last 4 frames. That sag is no grip change (not seen to hold 0.3 s): the release
+    stays, moves into the rest and holds to the end. A reversion that holds is still a blip."""
+    fps, n = 30.0, 105
+    x = np.cumsum([0.1 / fps if k < 50 or k >= 75 else 0.0 for k in range(n)])
+    T = np.tile(np.eye(4), (n, 1, 1))
+    T[:, 0, 3] = x
+    aperture = np.full(n, 0.65)
+    aperture[90:101] = 0.9
+    aperture[101:] = 0.7
+    timed, _ = align_to_rest(aperture, T, fps, max_lag_s=1.0)
+    found = events(timed, 0.78)
+    assert len(found) == 1 and found[0].kind == "open", found
+    assert 50 <= found[0].frame <= 75  # moved into the rest
+    held = np.r_[aperture, np.full(20, 0.7)]  # the same reversion, held 24 frames
+    T_long = np.tile(np.eye(4), (held.size, 1, 1))
+    T_long[:, 0, 3] = np.r_[x, x[-1] + 0.1 / fps * np.arange(1, 21)]
+    cleaned, _ = align_to_rest(held, T_long, fps, max_lag_s=1.0)
+    assert events(cleaned, 0.78) == []

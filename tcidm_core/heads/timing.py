@@ -39,6 +39,9 @@ MIN_MOTION_S = 0.15
 rests on either side are one."""
 BLIP_S = 1.0
 """A grip change that reverts within this long (s) while the tool moves throughout is a misread."""
+END_HOLD_S = 0.3
+"""A grip change read less than this long (s) before the clip ends is not seen to hold: the
+head's reading sagging across the mid-level, not a grip change."""
 
 
 def rest_mask(T_base_tcp: np.ndarray, fps: float) -> np.ndarray:
@@ -89,6 +92,17 @@ def remove_blips(
     return a, removed
 
 
+def drop_unheld_end(aperture: np.ndarray, threshold: float, hold_frames: int) -> np.ndarray:
+    """`aperture` with a grip change (across `threshold`) read in its last `hold_frames` frames
+    undone: those frames take the level of the 3 frames before the change."""
+    a = np.asarray(aperture, dtype=np.float64).copy()
+    found = events(a, threshold)
+    if found and a.size - found[-1].frame < hold_frames:
+        start = found[-1].frame
+        a[start:] = a[max(start - 3, 0) : start].mean() if start > 0 else a[start]
+    return a
+
+
 def align_to_rest(
     aperture: np.ndarray, T_base_tcp: np.ndarray, fps: float, max_lag_s: float
 ) -> tuple[np.ndarray, list[tuple[int, int]]]:
@@ -102,6 +116,7 @@ def align_to_rest(
         return a, []
     threshold = 0.5 * (lo + hi)
     rest = rest_mask(T_base_tcp, fps)
+    a = drop_unheld_end(a, threshold, int(round(END_HOLD_S * fps)))
     a, _ = remove_blips(a, rest, threshold, int(round(BLIP_S * fps)))
     rests = _rests(rest, max(int(round(MIN_REST_S * fps)), 2))
     margin = int(round(MARGIN_S * fps))
