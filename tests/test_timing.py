@@ -163,3 +163,24 @@ def test_a_release_read_late_survives_a_sag_in_the_last_frames() -> None:
     T_long[:, 0, 3] = np.r_[x, x[-1] + 0.1 / fps * np.arange(1, 21)]
     cleaned, _ = align_to_rest(held, T_long, fps, max_lag_s=1.0)
     assert events(cleaned, 0.78) == []
+
+
+def test_a_close_crossing_at_the_end_of_the_rest_is_moved_into_it_whole() -> None:
+    """Randomized scene 12212008's shape: the grasp's rest is frames 30-80; the head's reading
+    falls slowly from 1.0 at 64 to the closed level at 84, crossing the mid-level at 74, just
+    before the lift: the 2F-85 closed on the cube while lifting. The crossing moves to 0.25 s
+    before the rest ends, and the whole slow fall with it: closed before the lift."""
+    fps, n = 30.0, 130
+    x = np.cumsum([0.1 / fps if k < 30 or k >= 80 else 0.0 for k in range(n)])
+    T = np.tile(np.eye(4), (n, 1, 1))
+    T[:, 2, 3] = x
+    aperture = np.clip(1.0 - (np.arange(n) - 64) * (0.4 / 20), 0.6, 1.0)
+    rest = rest_mask(T, fps)
+    (crossing,) = events(aperture, 0.8)
+    assert rest[crossing.frame] and not rest[crossing.frame + round(MARGIN_S * fps)]
+    timed, moves = align_to_rest(aperture, T, fps, max_lag_s=1.0)
+    (moved,) = events(timed, 0.8)
+    end = int(np.flatnonzero(rest[:100])[-1]) + 1  # where the rest ends, as perceived
+    assert abs(moved.frame - (end - round(MARGIN_S * fps))) <= 2, moves
+    assert timed[end] < 0.65  # the fall moved too: closed when the lift starts
+    assert np.allclose(timed[-20:], 0.6)  # the closed level repeats to the end

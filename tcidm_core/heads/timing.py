@@ -8,10 +8,11 @@ read 0.7 s late on a real arm happens during the lift, after the object was left
 The TCP trajectory carries the timing the heads miss: a scripted or teleoperated grasp waits at
 the object while the fingers move, then lifts. So a transition of the aperture that is read
 while the tool moves, less than `max_lag_s` after a rest (an interval of at least `MIN_REST_S`
-with the TCP slower than `REST_SPEED_M_S` and `REST_RATE_RAD_S`), is moved earlier so that it
-completes `MARGIN_S` before that rest ended. Transitions read at rest, or with no rest before
-them, stay where they are. The levels are kept: frames of the old level are dropped before the
-transition and frames of the new one repeated after it.
+with the TCP slower than `REST_SPEED_M_S` and `REST_RATE_RAD_S`), or read in a rest less than
+`MARGIN_S` before it ends, is moved earlier so that it crosses the mid-level `MARGIN_S` before
+that rest ends. Other transitions read at rest, or with no rest before them, stay where they
+are. The levels are kept: the stretch up to the next transition moves earlier whole (frames of
+the old level dropped before it) and its last reading repeats.
 """
 
 from __future__ import annotations
@@ -123,20 +124,30 @@ def align_to_rest(
     lead = int(round(LEAD_S * fps))
     moves: list[tuple[int, int]] = []
     floor = 0  # a move never reaches back past the previous transition
-    for event in events(a, threshold):
+    found = events(a, threshold)
+    for k, event in enumerate(found):
         c = event.frame
+        # The rest the transition belongs to: the one it is read in, if it crosses there less
+        # than `margin` before the rest ends (it completes in the motion after), else the last
+        # one that ended at most `max_lag_s` before it, if it is read while moving.
+        within = [(s, e) for s, e in rests if s <= c < e and e - c < margin]
         before = [(s, e) for s, e in rests if e <= c and c - e <= max_lag_s * fps]
-        if rest[c] or not before:
+        if within:
+            start, end = within[0]
+        elif rest[c] or not before:
             floor = c
             continue
-        start, end = before[-1]
+        else:
+            start, end = before[-1]
         target = max(end - margin, start + lead, floor + lead)
         shift = c - target
         if shift <= 0:
             floor = c
             continue
-        window = np.arange(max(target - lead, 0), c + 1)
-        a[window] = a[np.minimum(window + shift, a.size - 1)]
+        # The stretch up to the next transition moves earlier whole; its last level repeats.
+        stop = found[k + 1].frame if k + 1 < len(found) else a.size
+        window = np.arange(max(target - lead, 0), stop)
+        a[window] = a[np.minimum(window + shift, stop - 1)]
         moves.append((c, target))
         floor = target
     return a, moves
