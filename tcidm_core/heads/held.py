@@ -312,8 +312,8 @@ def carry(aperture: np.ndarray, judged: list[Motion]) -> list[Motion]:
 def apply_held(aperture: np.ndarray, judged: list[Motion]) -> tuple[np.ndarray, list[Motion]]:
     """(aperture, motions with the frames changed): within a motion judged `held` (and the rest
     before it, if the motion before was held too) every frame read open takes the closed level;
-    within one judged `empty` every frame read closed takes the open level. The levels are the head's own median readings of closed (open) frames in
-    such motions, else 0.5 (1.0)."""
+    within one judged `empty` every frame read closed takes the open level. The levels are the
+    head's own median readings of closed (open) frames in such motions, else 0.5 (1.0)."""
     a = np.asarray(aperture, dtype=np.float64).copy()
     held = np.zeros(a.size, dtype=bool)
     empty = np.zeros(a.size, dtype=bool)

@@ -89,10 +89,10 @@ class ArmJointFit:
         seen = mask0 & ~self._in_front(depth0_m, mask0, o.occluder_m)
         occ[dilate(seen, 4 * self.scale)] = np.inf
         self.line_reader = ArmLineReader(self.arm, camera, o, occ, local)
+        """The lines of the model as posed now; holds the static occluders' depth."""
         self.static_depth_m = np.where(np.isfinite(occ), occ, 0.0).astype(np.float32)
         """Frame 0's scene without the robot (H, W; m, 0 where the robot hid it): the static
         occluders."""
-        """The lines of the model as posed now; holds the static occluders' depth."""
         for step in self._steps()[1:]:
             self.line_reader.learn_local(rgb0, self.colours, step, 0.5)
         frame = self.frame(rgb0)
