@@ -37,6 +37,7 @@ import numpy as np
 from tcidm_core.camera import PinholeCamera
 from tcidm_core.geometry import rotation_angle_rad
 from tcidm_core.heads.metrics import MIN_EVENT_RANGE
+from tcidm_core.heads.timing import runs
 
 MIN_SHIFT_BOXES = 0.4
 """How far (box diameters in the image, mean over its corners) the box must move between the
@@ -262,10 +263,8 @@ class Motion:
 
 def motions(rest: np.ndarray, evidence: HeldEvidence) -> list[Motion]:
     """The moving stretches of `rest` (N,) bool and what the evidence says of each."""
-    moving = ~np.asarray(rest, dtype=bool)
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], moving.astype(np.int8), [0]])))
     out: list[Motion] = []
-    for a, b in zip(edges[::2], edges[1::2]):
+    for a, b in runs(~np.asarray(rest, dtype=bool)):
         s = evidence.score[a:b]
         s = s[np.isfinite(s)]
         state = "unknown"

@@ -58,17 +58,21 @@ def rest_mask(T_base_tcp: np.ndarray, fps: float) -> np.ndarray:
     step = rotation_angle_rad(T[1:], T[:-1])
     rate = smooth(np.concatenate([step[:1], step]), sigma) * fps
     rest = np.asarray((speed < REST_SPEED_M_S) & (rate < REST_RATE_RAD_S))
-    edges = np.flatnonzero(np.diff(np.concatenate([[1], rest.astype(np.int8), [1]])))
-    for a, b in zip(edges[::2], edges[1::2]):  # [a, b): a motion
+    for a, b in runs(~rest):  # motions between two rests shorter than MIN_MOTION_S: jitter
         if 0 < a and b < n and b - a < MIN_MOTION_S * fps:
             rest[a:b] = True
     return rest
 
 
-def _rests(mask: np.ndarray, min_frames: int) -> list[tuple[int, int]]:
-    """[start, end) frame intervals of `mask` at least `min_frames` long."""
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
+def runs(mask: np.ndarray, min_frames: int = 1) -> list[tuple[int, int]]:
+    """[start, end) frame intervals where `mask` (N,) is True, at least `min_frames` long."""
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], np.asarray(mask, np.int8), [0]])))
     return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2]) if b - a >= min_frames]
+
+
+def _level_before(a: np.ndarray, start: int, fallback: int) -> float:
+    """The reading just before frame `start` (mean of up to 3 frames; `a[fallback]` at 0)."""
+    return float(a[max(start - 3, 0) : start].mean()) if start > 0 else float(a[fallback])
 
 
 def remove_blips(
@@ -87,8 +91,7 @@ def remove_blips(
             continue
         if removed and start < removed[-1][1]:
             continue
-        level = a[max(start - 3, 0) : start].mean() if start > 0 else a[end]
-        a[start:end] = level
+        a[start:end] = _level_before(a, start, end)
         removed.append((start, end))
     return a, removed
 
@@ -100,7 +103,7 @@ def drop_unheld_end(aperture: np.ndarray, threshold: float, hold_frames: int) ->
     found = events(a, threshold)
     if found and a.size - found[-1].frame < hold_frames:
         start = found[-1].frame
-        a[start:] = a[max(start - 3, 0) : start].mean() if start > 0 else a[start]
+        a[start:] = _level_before(a, start, start)
     return a
 
 
@@ -119,7 +122,7 @@ def align_to_rest(
     rest = rest_mask(T_base_tcp, fps)
     a = drop_unheld_end(a, threshold, int(round(END_HOLD_S * fps)))
     a, _ = remove_blips(a, rest, threshold, int(round(BLIP_S * fps)))
-    rests = _rests(rest, max(int(round(MIN_REST_S * fps)), 2))
+    rests = runs(rest, max(int(round(MIN_REST_S * fps)), 2))
     margin = int(round(MARGIN_S * fps))
     lead = int(round(LEAD_S * fps))
     moves: list[tuple[int, int]] = []
