@@ -7,7 +7,7 @@ import pytest
 
 from tcidm_core.demos.pick_place import PickPlaceTask, pick_place_plan, run_pick_place
 from tcidm_core.heads.metrics import events
-from tcidm_core.heads.timing import MARGIN_S, align_to_rest, rest_mask
+from tcidm_core.heads.timing import MARGIN_S, OPEN_MARGIN_S, align_to_rest, rest_mask
 from tcidm_core.registry import load_registry
 from tcidm_core.tool_plan import ToolPlan
 
@@ -49,8 +49,10 @@ def test_late_close_and_open_are_moved_into_the_rests_before_them(
     for true, moved in zip(true_events, moved_events, strict=True):
         assert rest[moved.frame], f"{moved} is not at rest"
         assert moved.frame <= true.frame + late_s * plan.fps  # never later than the late read
-    for _, to in moves:  # a moved transition completes MARGIN_S before the tool moves again
-        assert np.argmin(rest[to:]) >= MARGIN_S * plan.fps - 1
+    for _, to in moves:  # a moved close completes MARGIN_S before the tool moves again
+        kind = min(moved_events, key=lambda e: abs(e.frame - to)).kind
+        margin_s = MARGIN_S if kind == "close" else OPEN_MARGIN_S
+        assert np.argmin(rest[to:]) >= margin_s * plan.fps - 1
     # Only the transitions read while moving were moved; the levels are kept.
     assert 1 <= len(moves) <= len(true_events)
     assert aligned.min() == pytest.approx(late.min()) and aligned.max() == pytest.approx(late.max())
@@ -184,3 +186,20 @@ def test_a_close_crossing_at_the_end_of_the_rest_is_moved_into_it_whole() -> Non
     assert abs(moved.frame - (end - round(MARGIN_S * fps))) <= 2, moves
     assert timed[end] < 0.65  # the fall moved too: closed when the lift starts
     assert np.allclose(timed[-20:], 0.6)  # the closed level repeats to the end
+
+
+def test_an_open_read_at_the_end_of_the_rest_stays() -> None:
+    """A release the head reads on time, 3 frames before the tool retreats (the fingers leaving
+    the cube show at once), is not moved 0.25 s earlier as a close read there would be."""
+    fps, n = 30.0, 130
+    x = np.cumsum([0.1 / fps if k < 30 or k >= 80 else 0.0 for k in range(n)])
+    T = np.tile(np.eye(4), (n, 1, 1))
+    T[:, 2, 3] = x
+    opening = np.clip(0.6 + (np.arange(n) - 70) * (0.4 / 8), 0.6, 1.0)
+    (crossing,) = events(opening, 0.8)
+    assert rest_mask(T, fps)[crossing.frame] and crossing.frame >= 72
+    timed, moves = align_to_rest(opening, T, fps, max_lag_s=1.0)
+    assert moves == [] and np.array_equal(timed, opening)
+    closing = 1.6 - opening  # the same shape falling: a close read late in the rest, moved
+    _, moves = align_to_rest(closing, T, fps, max_lag_s=1.0)
+    assert len(moves) == 1 and moves[0][1] < crossing.frame - 3

@@ -8,11 +8,13 @@ read 0.7 s late on a real arm happens during the lift, after the object was left
 The TCP trajectory carries the timing the heads miss: a scripted or teleoperated grasp waits at
 the object while the fingers move, then lifts. So a transition of the aperture that is read
 while the tool moves, less than `max_lag_s` after a rest (an interval of at least `MIN_REST_S`
-with the TCP slower than `REST_SPEED_M_S` and `REST_RATE_RAD_S`), or read in a rest less than
-`MARGIN_S` before it ends, is moved earlier so that it crosses the mid-level `MARGIN_S` before
-that rest ends. Other transitions read at rest, or with no rest before them, stay where they
-are. The levels are kept: the stretch up to the next transition moves earlier whole (frames of
-the old level dropped before it) and its last reading repeats.
+with the TCP slower than `REST_SPEED_M_S` and `REST_RATE_RAD_S`), or a close read in a rest less
+than `MARGIN_S` before it ends, is moved earlier so that it crosses the mid-level `MARGIN_S`
+(an open: `OPEN_MARGIN_S`) before that rest ends. An open read at rest stays, however near the
+rest's end: the heads read a close late (the fingers closing on an object look alike open and
+closed) but an open on time (the fingers leave the object). Other transitions read at rest, or with no rest before them,
+stay where they are. The levels are kept: the stretch up to the next transition moves earlier
+whole (frames of the old level dropped before it) and its last reading repeats.
 """
 
 from __future__ import annotations
@@ -31,8 +33,12 @@ SMOOTH_S = 0.1
 """Gaussian sigma (s) of the position / rotation smoothing before differentiating."""
 MIN_REST_S = 0.25
 """Shortest rest (s) that can hold a grip change."""
-MARGIN_S = 0.25
-"""How long (s) before the end of the rest a moved transition crosses the mid-level."""
+MARGIN_S = 0.3
+"""How long (s) before the end of the rest a moved close crosses the mid-level: the grip must
+hold before the lift."""
+OPEN_MARGIN_S = 0.1
+"""How long (s) before the end of the rest a moved open crosses the mid-level: the fingers only
+need to leave the object before the tool retreats."""
 LEAD_S = 0.4
 """How long (s) before its mid-level crossing a transition is taken to start."""
 MIN_MOTION_S = 0.15
@@ -124,16 +130,20 @@ def align_to_rest(
     a, _ = remove_blips(a, rest, threshold, int(round(BLIP_S * fps)))
     rests = runs(rest, max(int(round(MIN_REST_S * fps)), 2))
     margin = int(round(MARGIN_S * fps))
+    open_margin = int(round(OPEN_MARGIN_S * fps))
     lead = int(round(LEAD_S * fps))
     moves: list[tuple[int, int]] = []
     floor = 0  # a move never reaches back past the previous transition
     found = events(a, threshold)
     for k, event in enumerate(found):
         c = event.frame
-        # The rest the transition belongs to: the one it is read in, if it crosses there less
-        # than `margin` before the rest ends (it completes in the motion after), else the last
-        # one that ended at most `max_lag_s` before it, if it is read while moving.
-        within = [(s, e) for s, e in rests if s <= c < e and e - c < margin]
+        # The rest the transition belongs to: for a close, the one it is read in, if it
+        # crosses there less than `margin` before the rest ends (it completes in the motion
+        # after); else the last one that ended at most `max_lag_s` before it, if it is read
+        # while moving. An open read at rest stays: the fingers leaving the object show it.
+        within = [
+            (s, e) for s, e in rests if s <= c < e and e - c < margin and event.kind == "close"
+        ]
         before = [(s, e) for s, e in rests if e <= c and c - e <= max_lag_s * fps]
         if within:
             start, end = within[0]
@@ -142,7 +152,8 @@ def align_to_rest(
             continue
         else:
             start, end = before[-1]
-        target = max(end - margin, start + lead, floor + lead)
+        back = margin if event.kind == "close" else open_margin
+        target = max(end - back, start + lead, floor + lead)
         shift = c - target
         if shift <= 0:
             floor = c
