@@ -386,3 +386,17 @@ def test_a_plugin_registers_an_aperture_source_chosen_by_config_and_timed_by_the
     state, info, warnings = estimate_aperture(bundle, franka, "gripper", T, np.zeros(40), True)  # type: ignore[arg-type]
     np.testing.assert_allclose(state.aperture, 0.5)
     assert info["source"] == "half" and info["model"] == "half" and warnings == ["half"]
+
+
+def test_a_true_event_too_near_the_clip_s_end_to_be_scored_is_left_out() -> None:
+    from tcidm_core.heads.metrics import EVENT_WINDOW, MIN_HOLD, score_aperture
+
+    n = 40
+    truth = np.where(np.arange(n) < 20, 1.0, 0.5)
+    late = np.where(np.arange(n) < 23, 1.0, 0.5)  # 3 frames late: a miss
+    assert score_aperture(late, truth, 0.085).event_errors == (3.0,)
+    edge = n - EVENT_WINDOW - MIN_HOLD  # the last frame whose +-2 window fits the clip
+    for frame, scored in ((edge, True), (edge + 1, False)):
+        truth = np.where(np.arange(n) < frame, 1.0, 0.5)
+        errors = score_aperture(truth, truth, 0.085).event_errors
+        assert errors == ((0.0,) if scored else ())

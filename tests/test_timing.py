@@ -203,3 +203,35 @@ def test_an_open_read_at_the_end_of_the_rest_stays() -> None:
     closing = 1.6 - opening  # the same shape falling: a close read late in the rest, moved
     _, moves = align_to_rest(closing, T, fps, max_lag_s=1.0)
     assert len(moves) == 1 and moves[0][1] < crossing.frame - 3
+
+
+def test_a_small_step_of_the_perceived_pose_does_not_split_a_rest() -> None:
+    """Like randomized scene 13028409: the perceived TCP steps 8 mm over 8 frames in the middle
+    of the grasp's rest (faster than 2 cm/s, longer than 0.15 s), then rests again. The close
+    read there, on time, stays; a step of 2 cm is a motion and splits the rest."""
+    fps, n = 30.0, 75
+    T = np.tile(np.eye(4), (n, 1, 1))
+    T[12:20, 0, 3] = np.linspace(0.0, 0.008, 8)
+    T[20:, 0, 3] = 0.008
+    T[40:, 2, 3] = 0.1 / fps * np.arange(1, n - 39)  # the lift
+    assert rest_mask(T, fps)[:36].all()
+    closing = np.where(np.arange(n) < 17, 1.0, 0.6)
+    timed, moves = align_to_rest(closing, T, fps, max_lag_s=1.0)
+    assert moves == [] and events(timed, 0.8) == events(closing, 0.8)
+    T[12:20, 0, 3] = np.linspace(0.0, 0.02, 8)
+    T[20:, 0, 3] = 0.02
+    assert not rest_mask(T, fps)[12:20].all()
+
+
+def test_a_clip_s_only_change_read_late_at_its_end_is_timed_not_dropped() -> None:
+    """Randomized scene 13028436's shape: the grasp rests 26-60 and the clip ends at 75 in the
+    lift; the head reads the close only at frame 68, in the clip's last 0.3 s. That is the
+    clip's only grip change (nothing it reverts): it is moved into the rest, not undone."""
+    fps, n = 30.0, 75
+    x = np.cumsum([0.1 / fps if k < 26 or k >= 60 else 0.0 for k in range(n)])
+    T = np.tile(np.eye(4), (n, 1, 1))
+    T[:, 2, 3] = x
+    closing = np.where(np.arange(n) < 68, 0.95, 0.6)
+    timed, moves = align_to_rest(closing, T, fps, max_lag_s=1.0)
+    (moved,) = events(timed, 0.8)
+    assert len(moves) == 1 and moved.kind == "close" and 40 <= moved.frame < 60

@@ -27,7 +27,7 @@ from tcidm_core.embodiment import Embodiment
 from tcidm_core.errors import ConfigError
 from tcidm_core.heads.aperture import load_gripper_head, median5
 from tcidm_core.heads.fusion import closing_axis_visibility, fuse_apertures
-from tcidm_core.heads.metrics import ApertureScore, score_aperture
+from tcidm_core.heads.metrics import EVENT_WINDOW, ApertureScore, score_aperture
 from tcidm_core.heads.timing import align_to_rest
 from tcidm_core.tool_plan import ToolPlan
 
@@ -262,7 +262,7 @@ def run(
     for head in HEADS:
         mae = np.array([s.mae_m for s in scores[head]]) * 1e3
         errs = np.array([e for s in scores[head] for e in s.event_errors])
-        within = int((errs <= 2).sum())
+        within = int((errs <= EVENT_WINDOW).sum())
         worst = float(errs.max()) if errs.size else 0.0
         spurious = sum(s.spurious_events for s in scores[head])
         rate = f"{np.median(rates):9.0f}" if head == "learned" else "        -"

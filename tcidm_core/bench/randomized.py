@@ -23,7 +23,7 @@ import numpy as np
 
 from tcidm_core.bench.perception import pose_errors
 from tcidm_core.errors import TcidmError
-from tcidm_core.heads.metrics import score_aperture
+from tcidm_core.heads.metrics import EVENT_WINDOW, score_aperture
 
 
 @dataclass(frozen=True)
@@ -182,7 +182,7 @@ def _aperture_scores(
     errors = np.array(score.event_errors)
     return {
         "aperture_mae_mm": score.mae_m * 1e3,
-        "events_ok": float(np.mean(errors <= 2)) if errors.size else float("nan"),
+        "events_ok": float(np.mean(errors <= EVENT_WINDOW)) if errors.size else float("nan"),
         "events": int(errors.size),
         "spurious": int(score.spurious_events),
     }

@@ -6,6 +6,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+EVENT_WINDOW = 2
+"""Frames either side of a true event within which a predicted one is on time."""
+MIN_HOLD = 3
+"""Frames a crossing must hold to be an event."""
+
 
 @dataclass(frozen=True)
 class Event:
@@ -13,7 +18,7 @@ class Event:
     kind: str  # "close" (open -> closed) or "open"
 
 
-def events(aperture: np.ndarray, threshold: float, min_hold: int = 3) -> list[Event]:
+def events(aperture: np.ndarray, threshold: float, min_hold: int = MIN_HOLD) -> list[Event]:
     """Crossings of `threshold` (normalised aperture) that then hold for `min_hold` frames (a
     crossing in the last `min_hold - 1` frames is not seen to hold, and is not one)."""
     closed = np.asarray(aperture) < threshold
@@ -48,12 +53,15 @@ def score_aperture(
 ) -> ApertureScore:
     """Normalised apertures (N,) -> score. Events cross `threshold` (default: mid-way between the
     truth's open and closed levels; a truth that spans less than `MIN_EVENT_RANGE` then has no
-    events, true or predicted: pass the level the robot acts on to count spurious crossings)."""
+    events, true or predicted: pass the level the robot acts on to count spurious crossings).
+    A true event in the clip's last `EVENT_WINDOW + MIN_HOLD - 1` frames is not scored: a
+    prediction inside its window could not be seen to hold there."""
     predicted, truth = np.asarray(predicted, float), np.asarray(truth, float)
     flat = threshold is None and float(truth.max() - truth.min()) < MIN_EVENT_RANGE
     if threshold is None:
         threshold = 0.5 * (truth.max() + truth.min())
-    true_events = [] if flat else events(truth, threshold)
+    last = truth.size - EVENT_WINDOW - MIN_HOLD  # the last frame whose window fits the clip
+    true_events = [] if flat else [e for e in events(truth, threshold) if e.frame <= last]
     pred_events = [] if flat else events(predicted, threshold)
     errors = []
     used: set[int] = set()

@@ -47,8 +47,13 @@ rests on either side are one."""
 BLIP_S = 1.0
 """A grip change that reverts within this long (s) while the tool moves throughout is a misread."""
 END_HOLD_S = 0.3
-"""A grip change read less than this long (s) before the clip ends is not seen to hold: the
-head's reading sagging across the mid-level, not a grip change."""
+"""A grip change read less than this long (s) before the clip ends that reverts an earlier one is
+not seen to hold: the head's reading sagging back across the mid-level, not a grip change."""
+JITTER_M = 0.01
+"""A motion between two rests that never takes the TCP (smoothed) farther than this (m) from
+where the first rest ended, nor turns it by `JITTER_RAD`, is the perceived pose's jitter."""
+JITTER_RAD = 0.1
+"""Largest turn (rad) of a motion between two rests that is the perceived pose's jitter."""
 
 
 def rest_mask(T_base_tcp: np.ndarray, fps: float) -> np.ndarray:
@@ -64,8 +69,13 @@ def rest_mask(T_base_tcp: np.ndarray, fps: float) -> np.ndarray:
     step = rotation_angle_rad(T[1:], T[:-1])
     rate = smooth(np.concatenate([step[:1], step]), sigma) * fps
     rest = np.asarray((speed < REST_SPEED_M_S) & (rate < REST_RATE_RAD_S))
-    for a, b in runs(~rest):  # motions between two rests shorter than MIN_MOTION_S: jitter
-        if 0 < a and b < n and b - a < MIN_MOTION_S * fps:
+    for a, b in runs(~rest):  # motions between two rests that are the pose's jitter
+        if a == 0 or b == n:
+            continue
+        short = b - a < MIN_MOTION_S * fps
+        far = np.linalg.norm(p[a:b] - p[a - 1], axis=1).max()
+        turn = rotation_angle_rad(T[a:b], T[a - 1])
+        if short or (far < JITTER_M and turn.max() < JITTER_RAD):
             rest[a:b] = True
     return rest
 
@@ -104,10 +114,11 @@ def remove_blips(
 
 def drop_unheld_end(aperture: np.ndarray, threshold: float, hold_frames: int) -> np.ndarray:
     """`aperture` with a grip change (across `threshold`) read in its last `hold_frames` frames
-    undone: those frames take the level of the 3 frames before the change."""
+    undone when it reverts an earlier change: those frames take the level of the 3 frames
+    before it. A clip's only change, read late, stays (to be timed like any other)."""
     a = np.asarray(aperture, dtype=np.float64).copy()
     found = events(a, threshold)
-    if found and a.size - found[-1].frame < hold_frames:
+    if len(found) > 1 and a.size - found[-1].frame < hold_frames:
         start = found[-1].frame
         a[start:] = _level_before(a, start, start)
     return a
