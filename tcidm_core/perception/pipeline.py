@@ -42,7 +42,7 @@ from tcidm_core.perception.settings import (
     perception_settings,
 )
 from tcidm_core.perception.solve.arm_depth import ArmDepthFit
-from tcidm_core.perception.solve.arm_options import ArmOptions
+from tcidm_core.perception.solve.arm_options import ArmOptions, line_steps_px
 from tcidm_core.perception.solve.arm_silhouette import ArmSilhouetteRefiner
 from tcidm_core.perception.solve.depth_term import DepthMeasurement
 from tcidm_core.perception.solve.silhouette import SilhouetteRefiner
@@ -231,6 +231,9 @@ def perceive(
                 opening_sd_m=settings.arm_opening_sd_m,
                 colour_bins=settings.arm_colour_bins,
                 hold_rotation_sd_rad=float(np.radians(hold)) if hold > 0 else None,
+                lines=dataclasses.replace(
+                    ArmOptions.lines, steps_px=line_steps_px(settings.arm_first_step_px)
+                ),
             )
             for tool, tr in trackers.items():
                 arms[tool] = ArmSilhouetteRefiner(

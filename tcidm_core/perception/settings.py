@@ -86,6 +86,13 @@ class PerceptionSettings:
     """With the arm fit: how far the effector's opening may move per frame (standard deviation,
     m; `ArmOptions.opening_sd_m`). A gripper that closes its stroke in a few frames (Meta-World's
     Sawyer: 88 mm in 3-4 frames at 26.7 fps) declares a larger one, or its fitted opening lags."""
+    arm_first_step_px: float = 4.0
+    """With the arm fit: its first contour-line step (px at 640 wide); the steps halve down to
+    1 px over a frame's four Gauss-Newton iterations (4: 4, 2, 1, 1 px; 8: 8, 4, 2, 1). The
+    lines search a fixed number of steps either side of the contour, so this sets how far from
+    the prediction a frame's fit can find the arm: an arm that moves far from frame to frame
+    against the joint filter's prediction (Meta-World's experts: 2-4 cm per frame) declares a
+    larger one."""
     arm_colour_bins: int = 64
     """With the arm fit: colour histogram bins per RGB channel of its colour models
     (`ArmOptions.colour_bins`; 16 merged the 2F-85's dark fingers with a dark floor, 64 leaves
@@ -135,6 +142,11 @@ class PerceptionSettings:
             raise ConfigError(
                 f"[perception].arm_opening_sd_m: {self.arm_opening_sd_m!r}; expected metres per "
                 "frame in [0.0001, 1]"
+            )
+        if not 1.0 <= self.arm_first_step_px <= 32.0:
+            raise ConfigError(
+                f"[perception].arm_first_step_px: {self.arm_first_step_px!r}; expected pixels "
+                "(at 640 wide) in [1, 32]"
             )
         if not 4 <= self.arm_colour_bins <= 128:
             raise ConfigError(

@@ -66,3 +66,9 @@ class ArmOptions:
     Meta-World's mocap-welded Sawyer) declares it: each frame's TCP orientation is then also a
     measurement of frame 0's, with this standard deviation (rad) about each axis; the wrist
     joints, which a small tool's silhouette hardly tells apart, follow it. None: no such prior."""
+
+
+def line_steps_px(first_px: float, iterations: int = 4) -> tuple[float, ...]:
+    """Contour-line steps (px at 640 wide) of a frame's `iterations` Gauss-Newton steps: halving
+    from `first_px` down to 1 px, then 1 px (4: 4, 2, 1, 1; 8: 8, 4, 2, 1)."""
+    return tuple(max(first_px / 2.0**k, 1.0) for k in range(iterations))
