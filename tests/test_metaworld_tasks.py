@@ -37,3 +37,31 @@ def test_episode_specs_reject_unknown_cameras_and_methods(tmp_path: Path) -> Non
         episode_specs(["reach-v3"], [0], ["corner"], "f0", tmp_path, ("expert", "magic"))
     with pytest.raises(ConfigError, match="--depth"):
         episode_specs(["reach-v3"], [0], ["corner"], "full", tmp_path)
+
+
+def test_set_overrides_reach_the_sawyer_and_a_bad_one_fails_before_any_episode(
+    tmp_path: Path,
+) -> None:
+    from tcidm_core.metaworld import available
+    from tcidm_core.metaworld.bench import _embodiment, run
+
+    if not available():
+        pytest.skip("metaworld is not installed")
+    specs = episode_specs(
+        ["reach-v3"], [0], ["corner"], "f0", tmp_path, overrides=("perception.arm_first_step_px=8",)
+    )
+    assert specs[0].overrides == ("perception.arm_first_step_px=8",)
+    robot = _embodiment(specs[0].overrides)
+    assert robot.config.table("perception")["arm_first_step_px"] == 8
+    with pytest.raises(ConfigError, match="arm_first_step_px"):
+        run(
+            "reach",
+            "0",
+            "corner",
+            "f0",
+            "expert",
+            1,
+            tmp_path,
+            overrides=("perception.arm_first_step_px=99",),
+        )
+    assert not (tmp_path / "results.json").exists()

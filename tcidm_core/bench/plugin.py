@@ -129,6 +129,7 @@ def metaworld(registry: Registry, args: argparse.Namespace) -> str:
         args.workers or 1,
         Path(args.out or "tcidm_out/bench_metaworld"),
         args.address,
+        tuple(args.set or ()),
     )
 
 

@@ -55,13 +55,15 @@ class EpisodeSpec:
     methods: tuple[str, ...] = METHODS
     width: int = 480
     height: int = 480
+    overrides: tuple[str, ...] = ()
+    """`--set KEY=VALUE` overrides of the Sawyer plugin's config (not of the Franka's)."""
 
 
-@lru_cache(maxsize=1)
-def _embodiment() -> Embodiment:
+@lru_cache(maxsize=4)
+def _embodiment(overrides: tuple[str, ...] = ()) -> Embodiment:
     from tcidm_core.registry import load_registry
 
-    return load_registry().create(EMBODIMENT)
+    return load_registry().create(EMBODIMENT, overrides=list(overrides))
 
 
 @lru_cache(maxsize=1)
@@ -93,7 +95,7 @@ def _episode(spec: EpisodeSpec) -> dict[str, Any]:
     from tcidm_core.render.ground_truth import GroundTruth
     from tcidm_core.tool_plan import ToolPlan
 
-    robot = _embodiment()
+    robot = _embodiment(spec.overrides)
     out = Path(spec.out_dir)
     video = any(m in (*VIDEO_METHODS, "franka_tcidm") for m in spec.methods)
     options = FilmOptions(
@@ -192,6 +194,7 @@ def episode_specs(
     depth: str,
     out: Path,
     methods: tuple[str, ...] = METHODS,
+    overrides: tuple[str, ...] = (),
 ) -> list[EpisodeSpec]:
     for cam in cameras:
         if cam not in CAMERAS:
@@ -202,7 +205,15 @@ def episode_specs(
     if unknown:
         raise ConfigError(f"--methods: unknown {unknown}; valid: {list(METHODS)}")
     return [
-        EpisodeSpec(task, seed, cam, depth, str(out / f"{task}_s{seed}_{cam}_{depth}"), methods)
+        EpisodeSpec(
+            task,
+            seed,
+            cam,
+            depth,
+            str(out / f"{task}_s{seed}_{cam}_{depth}"),
+            methods,
+            overrides=tuple(overrides),
+        )
         for task in tasks
         for seed in seeds
         for cam in cameras
@@ -257,9 +268,13 @@ def run(
     workers: int,
     out: Path,
     address: str | None = None,
+    overrides: tuple[str, ...] = (),
 ) -> str:
-    """The benchmark: episodes, then `results.json`, `table.md` and `success.png` in `out`."""
+    """The benchmark: episodes, then `results.json`, `table.md` and `success.png` in `out`;
+    `overrides`: `KEY=VALUE` settings of the Sawyer plugin (`--set`)."""
     method_list = tuple(m.strip() for m in methods.split(",") if m.strip())
+    if overrides:
+        _embodiment(tuple(overrides))  # a bad key or value fails here, not in every episode
     specs = episode_specs(
         parse_tasks(tasks),
         parse_seeds(seeds),
@@ -267,6 +282,7 @@ def run(
         depth,
         out / "episodes",
         method_list,
+        overrides,
     )
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
@@ -275,7 +291,8 @@ def run(
     (out / "results.json").write_text(json.dumps(rows, indent=2, default=str) + "\n")
     header = (
         f"Meta-World bench: tasks {tasks}, seeds {seeds}, cameras {cameras}, depth {depth}, "
-        f"{len(specs)} episodes in {wall:.0f} s "
+        + (f"--set {' '.join(overrides)}, " if overrides else "")
+        + f"{len(specs)} episodes in {wall:.0f} s "
         f"({address or (f'{workers} Ray worker(s)' if workers > 1 else 'serial')})\n"
     )
     table = header + "\n" + format_table(rows, method_list)
