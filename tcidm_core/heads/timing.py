@@ -12,9 +12,10 @@ with the TCP slower than `REST_SPEED_M_S` and `REST_RATE_RAD_S`), or a close rea
 than `MARGIN_S` before it ends, is moved earlier so that it crosses the mid-level `MARGIN_S`
 (an open: `OPEN_MARGIN_S`) before that rest ends. An open read at rest stays, however near the
 rest's end: the heads read a close late (the fingers closing on an object look alike open and
-closed) but an open on time (the fingers leave the object). Other transitions read at rest, or with no rest before them,
-stay where they are. The levels are kept: the stretch up to the next transition moves earlier
-whole (frames of the old level dropped before it) and its last reading repeats.
+closed) but an open on time (the fingers leave the object). Other transitions read at rest, or
+with no rest before them, stay where they are. The levels are kept: the stretch up to the next
+transition moves earlier whole (frames of the old level dropped before it) and its last reading
+repeats.
 """
 
 from __future__ import annotations
