@@ -153,9 +153,8 @@ def align_to_rest(
         # crosses there less than `margin` before the rest ends (it completes in the motion
         # after); else the last one that ended at most `max_lag_s` before it, if it is read
         # while moving. An open read at rest stays: the fingers leaving the object show it.
-        within = [
-            (s, e) for s, e in rests if s <= c < e and e - c < margin and event.kind == "close"
-        ]
+        late_in = event.kind == "close"
+        within = [(s, e) for s, e in rests if late_in and s <= c < e and e - c < margin]
         before = [(s, e) for s, e in rests if e <= c and c - e <= max_lag_s * fps]
         if within:
             start, end = within[0]
