@@ -128,8 +128,11 @@ class ArmModel:
             rows = np.flatnonzero(body == b)
             mujoco.mj_jacBody(self.model, self.data, self._jacp, self._jacr, int(b))
             jp, jr = self._jacp[:, self.dofadr], self._jacr[:, self.dofadr]
-            d = X[rows] - self.data.xpos[b]
-            J[rows] = jp[None] + np.cross(jr.T[None, :, :], d[:, None, :]).transpose(0, 2, 1)
+            d = (X[rows] - self.data.xpos[b])[:, :, None]  # lever arms (R, 3, 1)
+            w = jr[None]  # angular velocity per joint (1, 3, n): the point moves w x d
+            J[rows, 0] = jp[0] + (w[:, 1] * d[:, 2] - w[:, 2] * d[:, 1])
+            J[rows, 1] = jp[1] + (w[:, 2] * d[:, 0] - w[:, 0] * d[:, 2])
+            J[rows, 2] = jp[2] + (w[:, 0] * d[:, 1] - w[:, 1] * d[:, 0])
         return J
 
     def opening_jacobians(self, X: np.ndarray, body: np.ndarray, level: float) -> np.ndarray:

@@ -203,12 +203,13 @@ class ArmLineReader:
     ) -> np.ndarray:
         """The model's own silhouette `fine` (drawn in `box`) read at line samples `pos`."""
         x0, y0, x1, y1 = box
-        own = np.zeros((self.camera.height, self.camera.width), np.float32)
-        own[y0:y1, x0:x1] = cv2.resize(
-            fine.astype(np.float32), (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA
+        n = self.options.supersample**2  # sub-pixels per pixel: a pixel's mean counts them
+        own = cv2.resize(cv2.multiply(fine, n), (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA)
+        own = own.astype(np.float32) / np.float32(n)  # the covered share, as INTER_AREA in float
+        p = pos.astype(np.float32)  # 0 outside the box, as outside the silhouette
+        return cv2.remap(
+            own, p[..., 0] - np.float32(x0), p[..., 1] - np.float32(y0), cv2.INTER_LINEAR
         )
-        p = pos.astype(np.float32)
-        return cv2.remap(own, p[..., 0], p[..., 1], cv2.INTER_LINEAR)
 
     def _read(
         self,

@@ -8,7 +8,9 @@ Frames: points in the base frame (m); the camera is OpenCV optical; pixels of th
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Iterable
+from functools import lru_cache
 
 import cv2
 import mujoco
@@ -33,9 +35,11 @@ ROUND = {
 }
 
 
-def _round_outline(gtype: int, size: np.ndarray, n: int = 48) -> np.ndarray:
+@lru_cache(maxsize=1024)
+def _round_outline(gtype: int, size: tuple[float, float, float], n: int = 48) -> np.ndarray:
     """Points (geom frame, m) whose convex hull is a round geom to within 0.2 % of its radius:
-    rims of 48 points for cylinders, latitude rings for capsules, spheres and ellipsoids."""
+    rims of 48 points for cylinders, latitude rings for capsules, spheres and ellipsoids
+    (cached; read-only)."""
     a = np.linspace(0, 2 * np.pi, n, endpoint=False)
     ring = np.column_stack([np.cos(a), np.sin(a), np.zeros(n)])
     if gtype == mujoco.mjtGeom.mjGEOM_CYLINDER:
@@ -46,8 +50,29 @@ def _round_outline(gtype: int, size: np.ndarray, n: int = 48) -> np.ndarray:
         return np.vstack(
             [ring * r * np.cos(b) + [0, 0, np.sign(b) * h + r * np.sin(b)] for b in lat]
         )
-    radii = size if gtype == mujoco.mjtGeom.mjGEOM_ELLIPSOID else np.full(3, size[0])
+    radii = np.array(size) if gtype == mujoco.mjtGeom.mjGEOM_ELLIPSOID else np.full(3, size[0])
     return np.vstack([(ring * np.cos(b) + [0, 0, np.sin(b)]) * radii for b in lat])
+
+
+_MESHES: weakref.WeakKeyDictionary[mujoco.MjModel, dict[int, tuple[np.ndarray, ...]]] = (
+    weakref.WeakKeyDictionary()
+)
+
+
+def _mesh(model: mujoco.MjModel, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mesh `k` of `model`: vertices (V, 3, mesh frame, m), faces (M, 3) and face normals (M, 3,
+    mesh frame, unnormalised); computed once per model."""
+    meshes = _MESHES.setdefault(model, {})
+    if k not in meshes:
+        a, n = model.mesh_vertadr[k], model.mesh_vertnum[k]
+        verts = model.mesh_vert[a : a + n].astype(np.float64)
+        a, n = model.mesh_faceadr[k], model.mesh_facenum[k]
+        faces = model.mesh_face[a : a + n].copy()
+        tri = verts[faces]
+        normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        meshes[k] = (verts, faces, normals)
+    verts, faces, normals = meshes[k]
+    return verts, faces, normals
 
 
 def draw_geoms(
@@ -77,20 +102,17 @@ def draw_geoms(
         R, p = data.geom_xmat[g].reshape(3, 3), data.geom_xpos[g]
         gtype = int(model.geom_type[g])
         if gtype == mujoco.mjtGeom.mjGEOM_MESH:
-            k = model.geom_dataid[g]
-            verts = model.mesh_vert[
-                model.mesh_vertadr[k] : model.mesh_vertadr[k] + model.mesh_vertnum[k]
-            ]
-            faces = model.mesh_face[
-                model.mesh_faceadr[k] : model.mesh_faceadr[k] + model.mesh_facenum[k]
-            ]
-            world = verts.astype(np.float64) @ R.T + p
-            px = sub(world)
+            verts, faces, normals = _mesh(model, int(model.geom_dataid[g]))
+            px = sub(verts @ R.T + p)
             if px is not None:
-                _fill_triangles(mask, world[faces], px[faces], camera)
+                # A ray into a closed mesh meets a face towards the camera first.
+                eye = R.T @ (camera.T_base_camera[:3, 3] - p)  # the camera, mesh frame
+                facing = np.einsum("ij,ij->i", normals, verts[faces[:, 0]] - eye) < 0
+                _fill_triangles(mask, px[faces[facing]])
             continue
         if gtype in ROUND:
-            outline = _round_outline(gtype, model.geom_size[g])
+            size = model.geom_size[g]
+            outline = _round_outline(gtype, (float(size[0]), float(size[1]), float(size[2])))
         elif gtype == mujoco.mjtGeom.mjGEOM_BOX:
             outline = _BOX_CORNERS * model.geom_size[g]
         else:
@@ -101,18 +123,13 @@ def draw_geoms(
     return mask
 
 
-def _fill_triangles(
-    mask: np.ndarray, tri_base: np.ndarray, tri_px: np.ndarray, camera: PinholeCamera
-) -> None:
-    """Fill the union of a closed mesh's triangles (M, 3, 3 base frame; M, 3, 2 fixed-point
+def _fill_triangles(mask: np.ndarray, tri_px: np.ndarray) -> None:
+    """Fill the union of a closed mesh's triangles that face the camera (M, 3, 2 fixed-point
     pixels) into `mask`. `cv2.fillPoly` fills many polygons by crossings, so triangles that
-    overlap (a front face over a back face) or share an edge cancel there: only the triangles
-    that face the camera are drawn (a ray into a closed mesh meets one first), and their edges
-    are drawn on top to close the cracks along shared edges."""
-    normal = np.cross(tri_base[:, 1] - tri_base[:, 0], tri_base[:, 2] - tri_base[:, 0])
-    facing = np.einsum("ij,ij->i", normal, tri_base[:, 0] - camera.T_base_camera[:3, 3]) < 0
-    polys = list(tri_px[facing])
-    if polys:
+    overlap or share an edge cancel there: only the faces towards the camera are given (they do
+    not overlap), and their edges are drawn on top to close the cracks along shared edges."""
+    if tri_px.shape[0]:
+        polys = list(tri_px)
         cv2.fillPoly(mask, polys, 1, shift=2)
         cv2.polylines(mask, polys, True, 1, 1, shift=2)
 
