@@ -12,7 +12,8 @@ from tcidm_core.errors import CheckpointError, ConfigError, ShapeError
 from tcidm_core.hands import human
 from tcidm_core.hands.learned import LearnedRetargeter
 from tcidm_core.hands.optimisation import OptimisationRetargeter
-from tcidm_core.hands.train import HELD_OUT_SEED, TrainSettings, train
+from tcidm_core.hands.targets import tip_errors_m
+from tcidm_core.hands.train import HELD_OUT_SEED, TrainSettings, perturb_tips, train
 from tcidm_core.registry import load_registry
 from tcidm_core.sim.replay import replay
 from tcidm_core.tool_plan import ToolPlan
@@ -87,6 +88,39 @@ def test_learned_is_close_to_optimisation_on_held_out_poses() -> None:
     assert err.mean() < 0.05
 
 
+@pytest.mark.parametrize("name", HANDS)
+def test_learned_follows_the_optimisation_on_hands_shaped_unlike_the_model(name: str) -> None:
+    """A detector's hands are not the authored model's: other palms (each finger's chain moved
+    about 1 cm) and fingertips off the model's flexion planes (held-out seed)."""
+    emb = make(name)
+    rng = np.random.default_rng(HELD_OUT_SEED + 1)
+    kp = perturb_tips(human.keypoints(human.sample_poses(60, rng)), rng)
+    for root, shift in zip(human.ROOT_IDS, rng.normal(0.0, 0.01, (5, 60, 1, 3))):
+        kp[:, root : root + 4] += shift
+    learned = tip_errors_m(emb.hand, emb.retargeter(kp), kp).mean()
+    optimum = tip_errors_m(emb.hand, OptimisationRetargeter(emb.hand)(kp, warm_start=False), kp)
+    assert learned < optimum.mean() + 0.001  # m: within 1 mm of the optimiser's fingertips
+
+
+def test_perturbed_tips_turn_and_shorten_the_fingers_only() -> None:
+    rng = np.random.default_rng(3)
+    kp = human.keypoints(human.sample_poses(200, rng))
+    out = perturb_tips(kp, rng)
+    moved = np.setdiff1d(np.arange(21), human.TIP_IDS)
+    np.testing.assert_array_equal(out[:, moved], kp[:, moved])
+    before = kp[:, human.TIP_IDS] - kp[:, human.ROOT_IDS]
+    after = out[:, human.TIP_IDS] - out[:, human.ROOT_IDS]
+    cos = (
+        np.sum(before * after, -1)
+        / np.linalg.norm(before, axis=-1)
+        / np.linalg.norm(after, axis=-1)
+    )
+    turn = np.degrees(np.arccos(np.clip(cos, -1, 1)))
+    assert 9.0 < np.median(turn) < 11.5  # |N(0, 15 deg)| has a median of 10.1 deg
+    # Never longer than the finger's bones (as before the turn, up to the tip's own bone).
+    assert np.all(np.linalg.norm(after, axis=-1) <= human.chain_lengths(kp) + 1e-9)
+
+
 def _hand_plan(closure: np.ndarray, handedness: str = "right") -> ToolPlan:
     n = closure.shape[0]
     kp = human.keypoints(human.poses_from_closure(np.repeat(closure[:, None], 5, axis=1)))
@@ -137,6 +171,14 @@ def test_training_is_seeded_writes_safetensors_and_a_loss_plot(tmp_path: Path) -
         LearnedRetargeter(emb.hand, tmp_path / "bad.safetensors")
     with pytest.raises(CheckpointError, match="tcidm train retargeter --hand brainco_revo2"):
         LearnedRetargeter(emb.hand, tmp_path / "missing.safetensors")
+    from safetensors import safe_open
+    from safetensors.numpy import save_file
+
+    with safe_open(str(a.weights), framework="np") as f:  # weights of the 63-feature input
+        state, meta = {k: f.get_tensor(k) for k in f.keys()}, f.metadata()  # noqa: SIM118
+    save_file(state, str(tmp_path / "old.safetensors"), metadata=meta | {"features": "63"})
+    with pytest.raises(CheckpointError, match="63 input features, this retargeter 15"):
+        LearnedRetargeter(emb.hand, tmp_path / "old.safetensors")
 
 
 def test_cli_rejects_a_non_hand_embodiment_for_training(capsys: pytest.CaptureFixture[str]) -> None:

@@ -39,7 +39,8 @@ def cmd_train(args: argparse.Namespace, registry: Registry) -> int:
     out = Path(args.out) if args.out else emb.weights
     result = train(emb.hand, out, settings, progress=True)
     print(
-        f"tcidm train retargeter: {emb.hand.name}, {settings.poses} poses labelled in "
+        f"tcidm train retargeter: {emb.hand.name}, {settings.poses} poses"
+        f"{' and as many perturbed' if settings.perturbed else ''} labelled in "
         f"{result.label_s:.1f} s, fitted in {result.fit_s:.1f} s; final MSE train "
         f"{result.train_loss[-1]:.2e}, validation {result.val_loss[-1]:.2e}"
     )

@@ -1,10 +1,14 @@
 """Learned retargeter: a small torch MLP from hand keypoints to one hand's 6 actuator commands.
 
-Input: the 21 wrist-frame keypoints relative to the wrist, divided by the wrist -> middle-MCP
-distance (scale-free), flattened (63). Output: closure in [0, 1] per actuator (sigmoid), mapped to
-ctrl by the hand's ranges, so commands can never leave their range. Trained on poses of the
-authored human-hand model labelled by the optimisation retargeter (`train.py`). Weights are
-safetensors (no pickle) with the hand name and layer sizes in the metadata, loaded offline.
+Input: what the retargeting objective reads (`targets.py`): per finger (thumb first), the
+wrist-frame vector from its root keypoint (thumb CMC, finger MCP) to its tip divided by the
+finger's summed bone length (scale-free, length <= 1), flattened (15). The map from these to
+commands is the optimisation retargeter's whatever the palm's shape, so keypoints from another
+hand model (a detector's) stay in its domain. Output: closure in [0, 1] per actuator (sigmoid),
+mapped to ctrl by the hand's ranges, so commands can never leave their range. Trained on poses
+of the authored human-hand model and on their perturbed finger vectors, labelled by the
+optimisation retargeter (`train.py`). Weights are safetensors (no pickle) with the hand name,
+layer sizes and input size in the metadata, loaded offline.
 """
 
 from __future__ import annotations
@@ -14,23 +18,25 @@ from pathlib import Path
 import numpy as np
 
 from tcidm_core.errors import CheckpointError, MissingDependencyError, ShapeError
+from tcidm_core.hands import human
 from tcidm_core.hands.robot_hand import RobotHand
 
-FEATURES = 63
+FEATURES = 15
 HIDDEN = (256, 256)
 SMALL_BATCH = 256
 
 
 def features(kp_wrist: np.ndarray) -> np.ndarray:
-    """(N, 21, 3) wrist-frame keypoints (m) -> (N, 63) scale-free features."""
+    """(N, 21, 3) wrist-frame keypoints (m) -> (N, 15) scale-free finger vectors (root -> tip
+    over the finger's bone length; thumb, index .. pinky)."""
     kp = np.asarray(kp_wrist, dtype=np.float64)
     if kp.ndim == 2:
         kp = kp[None]
-    if kp.shape[1:] != (21, 3):
+    if kp.shape[1:] != (human.N_KEYPOINTS, 3):
         raise ShapeError(f"hand keypoints: expected (N, 21, 3), got {kp.shape}")
-    rel = kp - kp[:, :1]
-    scale = np.linalg.norm(rel[:, 9], axis=1, keepdims=True)[..., None]
-    return (rel / np.maximum(scale, 1e-6)).reshape(kp.shape[0], FEATURES)
+    vec = kp[:, human.TIP_IDS] - kp[:, human.ROOT_IDS]
+    length = np.maximum(human.chain_lengths(kp), 1e-6)[..., None]
+    return (vec / length).reshape(kp.shape[0], FEATURES)
 
 
 def _torch():  # type: ignore[no-untyped-def]
@@ -88,6 +94,11 @@ class LearnedRetargeter:
         if meta.get("hand") != hand.name:
             raise CheckpointError(
                 f"{weights}: weights are for hand {meta.get('hand')!r}, not {hand.name!r}"
+            )
+        if meta.get("features") != str(FEATURES):
+            raise CheckpointError(
+                f"{weights}: weights read {meta.get('features')} input features, this retargeter "
+                f"{FEATURES} (retrain them with `tcidm train retargeter --hand {hand.name}`)"
             )
         hidden = tuple(int(h) for h in meta.get("hidden", "").split(",") if h)
         self.net = build_mlp(hand.n_actuators, hidden)

@@ -1,8 +1,10 @@
 """`tcidm train retargeter --hand NAME`: fit the learned retargeter of one hand.
 
-Samples poses of the authored human-hand model (`human.py`, seeded), labels them with the
-optimisation retargeter, fits the MLP (`learned.py`) on closure with an MSE loss, writes the
-safetensors weights and a loss-curve PNG. Held-out poses (a different seed) are for the benchmark.
+Samples poses of the authored human-hand model (`human.py`, seeded) and, for as many again, the
+same poses with each finger's root -> tip vector turned and shortened at random (`perturb_tips`:
+a detector's hand shapes are not the model's), labels them with the optimisation retargeter,
+fits the MLP (`learned.py`) on closure with an MSE loss, writes the safetensors weights and a
+loss-curve PNG. Held-out poses (a different seed) are for the benchmark.
 """
 
 from __future__ import annotations
@@ -24,9 +26,19 @@ TRAIN_SEED = 0
 HELD_OUT_SEED = 12345
 
 
+TIP_TURN_SD_RAD = np.deg2rad(15.0)
+"""Standard deviation of the angle by which `perturb_tips` turns a finger's root -> tip vector."""
+TIP_SCALE = (0.75, 1.05)
+"""Range of the factor by which `perturb_tips` scales a finger's root -> tip vector (kept no
+longer than the finger's bone length)."""
+
+
 @dataclass(frozen=True)
 class TrainSettings:
+    """`poses` authored poses, and as many again perturbed (`perturb_tips`) when `perturbed`."""
+
     poses: int = 12000
+    perturbed: bool = True
     epochs: int = 300
     batch: int = 512
     lr: float = 2e-3
@@ -44,14 +56,37 @@ class TrainResult:
     fit_s: float
 
 
+def perturb_tips(kp_wrist: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Keypoints (N, 21, 3, wrist frame, m) whose fingertips are moved: each finger's root ->
+    tip vector turned by N(0, `TIP_TURN_SD_RAD`) towards a random direction and scaled by a factor in
+    `TIP_SCALE`, never beyond the finger's bone length."""
+    kp = np.array(kp_wrist, dtype=np.float64)
+    vec = kp[:, human.TIP_IDS] - kp[:, human.ROOT_IDS]  # (N, 5, 3)
+    axis = np.cross(vec, rng.normal(size=vec.shape))  # normal to the vector, any direction
+    axis /= np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-12)
+    angle = rng.normal(0.0, TIP_TURN_SD_RAD, vec.shape[:2])[..., None]
+    turned = vec * np.cos(angle) + np.cross(axis, vec) * np.sin(angle)  # Rodrigues, k . v = 0
+    length = human.chain_lengths(kp)[..., None]
+    scale = rng.uniform(*TIP_SCALE, vec.shape[:2])[..., None]
+    new = turned * np.minimum(
+        scale, length / np.maximum(np.linalg.norm(vec, axis=-1, keepdims=True), 1e-9)
+    )
+    kp[:, human.TIP_IDS] = kp[:, human.ROOT_IDS] + new
+    return kp
+
+
 def labelled_poses(
-    hand: RobotHand, n: int, seed: int, progress: bool = False
+    hand: RobotHand, n: int, seed: int, progress: bool = False, perturbed: bool = False
 ) -> tuple[np.ndarray, np.ndarray]:
-    """n sampled right-hand keypoint sets (N, 21, 3) and their optimisation ctrl (N, 6)."""
-    kp = human.keypoints(human.sample_poses(n, np.random.default_rng(seed)))
+    """n sampled right-hand keypoint sets (N, 21, 3), and n perturbed ones (`perturb_tips`)
+    after them when `perturbed`, with their optimisation ctrl (N, 6)."""
+    rng = np.random.default_rng(seed)
+    kp = human.keypoints(human.sample_poses(n, rng))
+    if perturbed:
+        kp = np.concatenate([kp, perturb_tips(kp, rng)])
     opt = OptimisationRetargeter(hand)
-    ctrl = np.empty((n, hand.n_actuators))
-    for k in tqdm(range(n), desc=f"label {hand.name}", disable=not progress, unit="pose"):
+    ctrl = np.empty((kp.shape[0], hand.n_actuators))
+    for k in tqdm(range(kp.shape[0]), desc=f"label {hand.name}", disable=not progress, unit="pose"):
         ctrl[k] = opt.solve_one(kp[k])
     return kp, ctrl
 
@@ -73,10 +108,11 @@ def _train(
     hand: RobotHand, out: Path, settings: TrainSettings, progress: bool, torch
 ) -> TrainResult:  # type: ignore[no-untyped-def]
     t0 = time.perf_counter()
-    kp, ctrl = labelled_poses(hand, settings.poses, settings.seed, progress)
+    kp, ctrl = labelled_poses(hand, settings.poses, settings.seed, progress, settings.perturbed)
     label_s = time.perf_counter() - t0
-    x = torch.from_numpy(features(kp).astype(np.float32))
-    y = torch.from_numpy(hand.closure_from_ctrl(ctrl).astype(np.float32))
+    order = np.random.default_rng(settings.seed).permutation(len(kp))  # both kinds in validation
+    x = torch.from_numpy(features(kp[order]).astype(np.float32))
+    y = torch.from_numpy(hand.closure_from_ctrl(ctrl[order]).astype(np.float32))
     n_val = max(1, len(x) // 10)
     x_val, y_val, x_tr, y_tr = x[:n_val], y[:n_val], x[n_val:], y[n_val:]
     net = build_mlp(hand.n_actuators, settings.hidden)
