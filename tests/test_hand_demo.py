@@ -55,6 +55,12 @@ def test_frame0_wrist_pose_comes_from_the_landmarks_and_depth_not_from_meta(
     T0 = tcp0_from_landmarks(noisy_px, gt["keypoints"][0], depth0, camera)
     dp, dr = pose_errors(T0[None], gt["T_base_tcp"][:1])
     assert dp[0] < 1.0 and dr[0] < 3.0, (dp, dr)  # cm, deg
+    # A detector's 3D hand shape errs (here: fingers curled, thumb across, the palm's own):
+    # PnP on it is misled, the palm lifted from the depth is not.
+    wrong = human.keypoints(human.poses_from_closure(np.full((1, 5), 0.6)))[0]
+    T0 = tcp0_from_landmarks(noisy_px, wrong, depth0, camera)
+    dp, dr = pose_errors(T0[None], gt["T_base_tcp"][:1])
+    assert dp[0] < 1.5 and dr[0] < 10.0, (dp, dr)  # cm, deg
     with pytest.raises(ToolNotVisibleError, match="without valid depth"):
         tcp0_from_landmarks(px, gt["keypoints"][0], np.zeros_like(depth0), camera)
 

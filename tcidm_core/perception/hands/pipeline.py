@@ -22,6 +22,7 @@ from tcidm_core.effector import HandState
 from tcidm_core.errors import BundleError, ConfigError, MissingDependencyError, ToolNotVisibleError
 from tcidm_core.hands import human
 from tcidm_core.perception.bundle import load_bundle
+from tcidm_core.perception.solve.rigid import apply, kabsch
 from tcidm_core.perception.tracking.hand_track import track_hand_region
 from tcidm_core.tool_plan import ToolPlan
 
@@ -45,13 +46,17 @@ SURFACE_TO_JOINT_M = 0.008
 """Keypoints are joint centres; the depth map sees the skin in front of them (about half a finger)."""
 
 
+PALM_IDS = np.array([0, 5, 9, 13, 17])
+"""Landmarks fixed on the palm whatever the fingers do: the wrist and the four finger MCPs."""
+PALM_AGREE_M = 0.015
+"""A lifted MCP landmark farther than this from the palm fitted to the others is dropped (an
+occluder or a depth edge in front of it)."""
+PNP_AGREE_M = 0.02
+"""PnP's pose is kept when its palm landmarks lie within this of the lifted palm's."""
+
 PNP_REFINE_IDS = np.arange(5, 21)
-"""Landmarks the frame-0 PnP is refined on: the four fingers, MCP to tip. A detector's wrist
-and thumb-base landmarks lie in the blend of palm and forearm and are its least sure
-(MediaPipe on the rendered clips, 640x480: wrist about 20 px off along the palm, thumb 20-80
-px, fingers 2-5 px). The first solve takes all 21 (the fingers alone can flip a flat hand's
-pose); refined on the fingers the frame-0 palm TCP is 49 mm off on average instead of 87 mm
-(8 clips of seeds 0-3)."""
+"""Landmarks PnP is refined on: the four fingers, MCP to tip (a detector's wrist and thumb-base
+landmarks lie in the blend of palm and forearm and are its least sure)."""
 
 
 def tcp0_from_landmarks(
@@ -61,14 +66,69 @@ def tcp0_from_landmarks(
     camera: PinholeCamera,
 ) -> np.ndarray:
     """Frame-0 palm TCP (4x4, base) from 21 landmark pixels, the same keypoints in the wrist
-    frame (m), and the metric depth map.
+    frame (m), and the metric depth map: PnP of the 21 keypoints (`_tcp0_pnp`) where their 3D
+    shape agrees with the depth, else the palm lifted from the depth (`_tcp0_lifted`).
 
-    PnP of the keypoints against their pixels (SQPnP on all, then Levenberg-Marquardt on
-    `PNP_REFINE_IDS`) gives the hand's rotation and a translation whose range
-    follows its metric size; the range is then corrected by the depth of the keypoints the
-    depth map confirms (within 3 cm of the
-    PnP solution, and of those the ones that see farthest: an occluded keypoint sees a finger in
-    front of it), scaled along the wrist's viewing ray so that the projection is kept."""
+    PnP trusts the keypoints' 3D shape; a detector's is least sure in depth (the fingers'
+    flexion seen from behind), its pixels are not. MediaPipe on 8 development clips (640x480):
+    PnP put the palm 16-81 mm / 23-60 deg off, its palm landmarks 27-106 mm (max) from the
+    lifted palm's, and the lifted palm lay 6-10 mm / 6-11 deg off; with the true keypoints (1 px
+    of noise) PnP was 1-5 mm / 0-2 deg off, 7-12 mm from the lifted palm, which was 8-10 mm /
+    4-7 deg off. So PnP is kept when its palm lies within `PNP_AGREE_M` of the lifted one."""
+    kp = np.asarray(keypoints_wrist_m, dtype=np.float64).reshape(21, 3)
+    px = np.asarray(image_px, dtype=np.float64).reshape(21, 2)
+    lifted = _tcp0_lifted(px, kp, depth0_m, camera)
+    try:
+        pnp = _tcp0_pnp(px, kp, depth0_m, camera)
+    except ToolNotVisibleError:
+        if lifted is None:
+            raise
+        return lifted
+    if lifted is None:
+        return pnp
+    T_wrist_tcp = human.T_WRIST_TCP
+    palm = kp[PALM_IDS]
+    gap = apply(pnp @ np.linalg.inv(T_wrist_tcp), palm) - apply(
+        lifted @ np.linalg.inv(T_wrist_tcp), palm
+    )
+    return pnp if np.linalg.norm(gap, axis=1).max() <= PNP_AGREE_M else lifted
+
+
+def _tcp0_lifted(
+    px: np.ndarray, kp: np.ndarray, depth0_m: np.ndarray, camera: PinholeCamera
+) -> np.ndarray | None:
+    """Frame-0 palm TCP (4x4, base; None without the wrist and two MCPs on valid depth): the
+    palm landmarks (`PALM_IDS`) lifted to 3D by their pixels' depth (plus `SURFACE_TO_JOINT_M`)
+    and the rigid transform (Kabsch) of the same keypoints (wrist frame) onto them; the MCP
+    farthest off is dropped while it is over `PALM_AGREE_M` off and two are left (the wrist
+    stays: the MCPs alone lie nearly on a line)."""
+    ij = np.clip(np.rint(px).astype(int), 0, [depth0_m.shape[1] - 1, depth0_m.shape[0] - 1])
+    z = depth0_m[ij[:, 1], ij[:, 0]].astype(np.float64)
+    palm = PALM_IDS[z[PALM_IDS] > 0]
+    if palm.size < 3 or palm[0] != 0:
+        return None
+    X = camera.backproject(px[palm], z[palm] + SURFACE_TO_JOINT_M)  # camera frame
+    while True:
+        T_cam_wrist = kabsch(kp[palm], X)
+        off = np.linalg.norm(apply(T_cam_wrist, kp[palm]) - X, axis=1)
+        worst = 1 + int(np.argmax(off[1:]))
+        if off[worst] <= PALM_AGREE_M or palm.size <= 3:
+            return camera.T_base_camera @ T_cam_wrist @ human.T_WRIST_TCP
+        keep = np.arange(palm.size) != worst
+        palm, X = palm[keep], X[keep]
+
+
+def _tcp0_pnp(
+    image_px: np.ndarray,
+    keypoints_wrist_m: np.ndarray,
+    depth0_m: np.ndarray,
+    camera: PinholeCamera,
+) -> np.ndarray:
+    """Frame-0 palm TCP (4x4, base) by PnP of the 21 keypoints (wrist frame, m) against their
+    pixels (SQPnP on all, then Levenberg-Marquardt on `PNP_REFINE_IDS`), its range corrected by the depth of the
+    keypoints the depth map confirms (within 3 cm of the PnP solution, and of those the ones that
+    see farthest: an occluded keypoint sees a finger in front of it), scaled along the wrist's
+    viewing ray so that the projection is kept."""
     obj = np.ascontiguousarray(keypoints_wrist_m, dtype=np.float64).reshape(21, 1, 3)
     img = np.ascontiguousarray(image_px, dtype=np.float64).reshape(21, 1, 2)
     K = np.asarray(camera.K, dtype=np.float64)
