@@ -75,10 +75,13 @@ class GripperState:
 
 @dataclass(frozen=True)
 class HandState:
-    """Human-hand keypoints per frame: (N, 21, 3) in the wrist frame, metres."""
+    """Human-hand keypoints per frame: (N, 21, 3) in the wrist frame, metres; `confidence`
+    (N,) in [0, 1] per frame where perception says how sure it is (the detector's score; 0 where
+    no hand was detected and the keypoints are bridged), None where it does not."""
 
     keypoints: np.ndarray
     handedness: Literal["left", "right"]
+    confidence: np.ndarray | None = None
     type: Literal["hand"] = "hand"
 
     def __post_init__(self) -> None:
@@ -88,6 +91,13 @@ class HandState:
                 f"effector.handedness: expected 'left' or 'right', got {self.handedness!r}"
             )
         object.__setattr__(self, "keypoints", kp)
+        if self.confidence is not None:
+            c = as_array(self.confidence, (kp.shape[0],), "effector.confidence")
+            if np.any((c < 0.0) | (c > 1.0)):
+                raise ShapeError(
+                    f"effector.confidence: expected values in [0, 1], got {c.min():g}..{c.max():g}"
+                )
+            object.__setattr__(self, "confidence", c)
 
     def check_length(self, n: int, tool: str) -> None:
         if self.keypoints.shape[0] != n:
@@ -96,7 +106,14 @@ class HandState:
             )
 
     def to_json(self) -> dict[str, Any]:
-        return {"type": "hand", "keypoints": self.keypoints.tolist(), "handedness": self.handedness}
+        out: dict[str, Any] = {
+            "type": "hand",
+            "keypoints": self.keypoints.tolist(),
+            "handedness": self.handedness,
+        }
+        if self.confidence is not None:
+            out["confidence"] = self.confidence.tolist()
+        return out
 
 
 EffectorState = NoEffector | GripperState | HandState
@@ -116,7 +133,11 @@ def effector_from_json(obj: Any, tool: str) -> EffectorState:
         if kind == "gripper":
             return GripperState(aperture=obj["aperture"], aperture_m=obj["aperture_m"])
         if kind == "hand":
-            return HandState(keypoints=obj["keypoints"], handedness=obj["handedness"])
+            return HandState(
+                keypoints=obj["keypoints"],
+                handedness=obj["handedness"],
+                confidence=obj.get("confidence"),
+            )
     except KeyError as exc:
         raise PlanFormatError(f"tool {tool!r}: effector of type {kind!r} lacks key {exc}") from None
     raise PlanFormatError(

@@ -142,6 +142,15 @@ def test_mediapipe_finds_the_rendered_hand_and_the_robot_hand_closes_when_it_clo
     assert report["keypoint_source"] == "mediapipe"
     assert report["keypoint_frames_detected"] >= 0.4 * report["frames"]
     assert report["keypoint_err_mm"] < 60.0
+    hand = plan.tools[0].effector
+    assert report["keypoint_filter"] == {
+        "min_cutoff_hz": 1.0,
+        "beta_s_per_m": 5.0,
+        "d_cutoff_hz": 1.0,
+    }
+    assert hand.confidence is not None and hand.confidence.shape == (report["frames"],)
+    assert (hand.confidence > 0).sum() == report["keypoint_frames_detected"]
+    assert "confidence" in plan.to_json()["tools"][0]["effector"]
     robot = load_registry().create("brainco_revo2", overrides=["mount.base=float"])
     closure = robot.hand.closure_from_ctrl(robot.retargeter(plan.tools[0].effector.keypoints))
     n = len(closure)

@@ -10,6 +10,7 @@ the rendered bundles carry none).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 from typing import Any
@@ -22,6 +23,7 @@ from tcidm_core.effector import HandState
 from tcidm_core.errors import BundleError, ConfigError, MissingDependencyError, ToolNotVisibleError
 from tcidm_core.hands import human
 from tcidm_core.perception.bundle import load_bundle
+from tcidm_core.perception.hands.filtering import OneEuro, bridge_gaps, one_euro
 from tcidm_core.perception.solve.rigid import apply, kabsch
 from tcidm_core.perception.tracking.hand_track import track_hand_region
 from tcidm_core.tool_plan import ToolPlan
@@ -30,6 +32,11 @@ KEYPOINT_SOURCES = ("mediapipe", "oracle")
 """Where hand keypoints come from: perceived by MediaPipe (the default), or `oracle`, the
 bundle's ground truth (rendered bundles only), which every output labels as such."""
 ORACLE_WARNING = "ORACLE hand keypoints: the bundle's ground truth, not perceived"
+KEYPOINT_FILTER = OneEuro(min_cutoff_hz=1.0, beta_s_per_m=5.0)
+"""The detector's keypoints through time (`filtering.py`). On MediaPipe's keypoints of 8
+development clips (seeds 0-3, ball and cloth, 640x480) the keypoint error in the wrist frame
+fell from 36.0 to 34.6 mm and the mean |second difference| from 17.4 to 3.2 mm / frame^2;
+lower cutoffs smooth more and lag a closing hand."""
 
 
 def mediapipe_available() -> bool:
@@ -169,7 +176,7 @@ def perceive_hand_frames(
     bundle: Path, keypoints: str = "mediapipe"
 ) -> tuple[ToolPlan, dict[str, Any], np.ndarray]:
     """`perceive_hand`, and which frames (N,) had keypoints of their own (MediaPipe found the
-    hand; the others hold the nearest earlier detection); all of them for the oracle."""
+    hand; the others are bridged between detections); all of them for the oracle."""
     if keypoints not in KEYPOINT_SOURCES:
         raise ConfigError(f"keypoints: {keypoints!r}; valid: {list(KEYPOINT_SOURCES)}")
     if keypoints == "mediapipe" and not mediapipe_available():
@@ -191,9 +198,12 @@ def perceive_hand_frames(
         with np.load(gt_path, allow_pickle=False) as gt:
             kp_gt = gt["keypoints"]
     seen = np.ones(len(frames), dtype=bool)
+    confidence = np.ones(len(frames))
     first_px = None
     if source == "mediapipe":
-        kp, seen, first_px = _mediapipe_keypoints(frames, handedness)
+        raw, seen, score, first_px = _mediapipe_keypoints(frames, handedness)
+        kp = one_euro(bridge_gaps(raw, seen), 1.0 / loaded.fps, KEYPOINT_FILTER)
+        confidence = np.where(seen, score, 0.0)
     elif kp_gt is None:
         raise BundleError(
             f"{bundle}: --keypoints oracle needs the bundle's ground_truth.npz (a rendered bundle); "
@@ -216,7 +226,8 @@ def perceive_hand_frames(
     track = track_hand_region(frames, depth0, camera, T0)
     track_ms = (time.perf_counter() - start) / len(frames) * 1e3
     times = loaded.times
-    plan = ToolPlan.single("hand", times, track.T_base_tcp, HandState(kp, handedness), loaded.fps)
+    hand = HandState(kp, handedness, confidence)
+    plan = ToolPlan.single("hand", times, track.T_base_tcp, hand, loaded.fps)
     kp_err = None
     if source == "mediapipe" and kp_gt is not None:
         kp_err = float(np.linalg.norm(kp - kp_gt, axis=-1).mean() * 1e3)
@@ -226,6 +237,7 @@ def perceive_hand_frames(
         "tracked_points_min": int(track.n_points.min()),
         "keypoint_source": source,
         "keypoint_frames_detected": int(seen.sum()),
+        "keypoint_filter": None if source == "oracle" else dataclasses.asdict(KEYPOINT_FILTER),
         "keypoint_err_mm": kp_err,
     }
     return plan, report, seen
@@ -233,14 +245,16 @@ def perceive_hand_frames(
 
 def _mediapipe_keypoints(
     frames: np.ndarray, handedness: str
-) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """Per-frame wrist-frame keypoints (undetected frames hold the nearest earlier detection),
-    which frames had a detection, and the frame-0 landmark pixels (None if missed)."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+    """Per-frame wrist-frame keypoints (zero where no hand was detected), which frames had a
+    detection, the detector's score per frame (0 without one) and the frame-0 landmark pixels
+    (None if missed)."""
     from tcidm_core.perception.hands.landmarker import HandLandmarker, keypoints_in_wrist_frame
 
     landmarker = HandLandmarker()
     out = np.zeros((len(frames), 21, 3))
     seen = np.zeros(len(frames), dtype=bool)
+    score = np.zeros(len(frames))
     first_px = None
     try:
         for k, rgb in enumerate(frames):
@@ -248,15 +262,14 @@ def _mediapipe_keypoints(
             if det is not None:
                 out[k] = keypoints_in_wrist_frame(det.world_m, handedness)
                 seen[k] = True
+                score[k] = float(np.clip(det.score, 0.0, 1.0))
                 if k == 0:
                     first_px = det.image_px
     finally:
         landmarker.close()
     if not seen.any():
         raise ToolNotVisibleError("MediaPipe found no hand in any frame")
-    idx = np.maximum.accumulate(np.where(seen, np.arange(len(frames)), -1))
-    idx[idx < 0] = int(np.flatnonzero(seen)[0])
-    return out[idx], seen, first_px
+    return out, seen, score, first_px
 
 
 def is_hand_bundle(folder: Path) -> bool:
