@@ -58,6 +58,8 @@ PALM_IDS = np.array([0, 5, 9, 13, 17])
 PALM_AGREE_M = 0.015
 """A lifted MCP landmark farther than this from the palm fitted to the others is dropped (an
 occluder or a depth edge in front of it)."""
+PALM_HULL_IDS = np.array([0, 1, 5, 9, 13, 17])
+"""Landmarks whose image hull is the palm (or the back of the hand): wrist, thumb CMC, MCPs."""
 PNP_AGREE_M = 0.02
 """PnP's pose is kept when its palm landmarks lie within this of the lifted palm's."""
 
@@ -79,9 +81,10 @@ def tcp0_from_landmarks(
     PnP trusts the keypoints' 3D shape; a detector's is least sure in depth (the fingers'
     flexion seen from behind), its pixels are not. MediaPipe on 8 development clips (640x480):
     PnP put the palm 16-81 mm / 23-60 deg off, its palm landmarks 27-106 mm (max) from the
-    lifted palm's, and the lifted palm lay 6-10 mm / 6-11 deg off; with the true keypoints (1 px
-    of noise) PnP was 1-5 mm / 0-2 deg off, 7-12 mm from the lifted palm, which was 8-10 mm /
-    4-7 deg off. So PnP is kept when its palm lies within `PNP_AGREE_M` of the lifted one."""
+    lifted palm's, and the lifted palm lay 6-10 mm / 3-10 deg off (mean 7.6 mm / 5.9 deg; 8.5
+    deg without the palm's surface normal); with the true keypoints (1 px of noise) PnP was 1-5
+    mm / 0-2 deg off, 7-12 mm from the lifted palm. So PnP is kept when its palm lies within
+    `PNP_AGREE_M` of the lifted one."""
     kp = np.asarray(keypoints_wrist_m, dtype=np.float64).reshape(21, 3)
     px = np.asarray(image_px, dtype=np.float64).reshape(21, 2)
     lifted = _tcp0_lifted(px, kp, depth0_m, camera)
@@ -108,7 +111,9 @@ def _tcp0_lifted(
     palm landmarks (`PALM_IDS`) lifted to 3D by their pixels' depth (plus `SURFACE_TO_JOINT_M`)
     and the rigid transform (Kabsch) of the same keypoints (wrist frame) onto them; the MCP
     farthest off is dropped while it is over `PALM_AGREE_M` off and two are left (the wrist
-    stays: the MCPs alone lie nearly on a line)."""
+    stays: the MCPs alone lie nearly on a line). The palm's normal is then that of its whole
+    surface in the depth (`_palm_normal`; five landmarks leave its roll about the fingers to a
+    few millimetres of depth across the knuckles), turned about the fitted palm's centre."""
     ij = np.clip(np.rint(px).astype(int), 0, [depth0_m.shape[1] - 1, depth0_m.shape[0] - 1])
     z = depth0_m[ij[:, 1], ij[:, 0]].astype(np.float64)
     palm = PALM_IDS[z[PALM_IDS] > 0]
@@ -120,9 +125,41 @@ def _tcp0_lifted(
         off = np.linalg.norm(apply(T_cam_wrist, kp[palm]) - X, axis=1)
         worst = 1 + int(np.argmax(off[1:]))
         if off[worst] <= PALM_AGREE_M or palm.size <= 3:
-            return camera.T_base_camera @ T_cam_wrist @ human.T_WRIST_TCP
+            break
         keep = np.arange(palm.size) != worst
         palm, X = palm[keep], X[keep]
+    normal = _palm_normal(px, depth0_m, camera)
+    if normal is not None:  # the palm's roll about the fingers from its whole surface
+        R = T_cam_wrist[:3, :3]
+        y = normal if normal @ R[:, 1] > 0 else -normal
+        fingers = R[:, 2] - (R[:, 2] @ y) * y
+        fingers /= np.linalg.norm(fingers)
+        R_new = np.column_stack([np.cross(y, fingers), y, fingers])
+        centre = kp[palm].mean(axis=0)  # the fitted palm stays where Kabsch put it
+        T_cam_wrist[:3, 3] = apply(T_cam_wrist, centre[None])[0] - R_new @ centre
+        T_cam_wrist[:3, :3] = R_new
+    return camera.T_base_camera @ T_cam_wrist @ human.T_WRIST_TCP
+
+
+def _palm_normal(px: np.ndarray, depth0_m: np.ndarray, camera: PinholeCamera) -> np.ndarray | None:
+    """Unit normal (camera frame, either sign) of the plane fitted to the depth inside the palm
+    landmarks' hull (`PALM_HULL_IDS`, eroded 3 px; points over 2.5 median residuals and 4 mm
+    off dropped, 4 passes); None with fewer than 50 pixels of valid depth there."""
+    hull = cv2.convexHull(np.round(px[PALM_HULL_IDS]).astype(np.int32))
+    drawn = np.zeros(depth0_m.shape, np.uint8)
+    cv2.fillConvexPoly(drawn, hull, 1)
+    inside = cv2.erode(drawn, np.ones((7, 7), np.uint8)) > 0
+    v, u = np.nonzero(inside & (depth0_m > 0))
+    if u.size < 50:
+        return None
+    X = camera.backproject(np.column_stack([u, v]).astype(np.float64), depth0_m[v, u].astype(float))
+    keep = np.ones(u.size, dtype=bool)
+    for _ in range(4):
+        centre = X[keep].mean(axis=0)
+        normal = np.linalg.svd(X[keep] - centre)[2][2]
+        off = np.abs((X - centre) @ normal)
+        keep = off < max(0.004, 2.5 * float(np.median(off[keep])))
+    return normal
 
 
 def _tcp0_pnp(
