@@ -38,7 +38,7 @@ def test_frame0_wrist_pose_comes_from_the_landmarks_and_depth_not_from_meta(
     from tcidm_core.bench.perception import pose_errors
     from tcidm_core.camera import PinholeCamera
     from tcidm_core.errors import ToolNotVisibleError
-    from tcidm_core.perception.hands.pipeline import tcp0_from_landmarks
+    from tcidm_core.perception.hands.palm0 import tcp0_from_landmarks
 
     bundle = render_hand_bundle("ball", tmp_path / "b", 320, 240)
     meta = json.loads((bundle / "meta.json").read_text())
