@@ -58,8 +58,8 @@ class TrainResult:
 
 def perturb_tips(kp_wrist: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     """Keypoints (N, 21, 3, wrist frame, m) whose fingertips are moved: each finger's root ->
-    tip vector turned by N(0, `TIP_TURN_SD_RAD`) towards a random direction and scaled by a factor in
-    `TIP_SCALE`, never beyond the finger's bone length."""
+    tip vector turned by N(0, `TIP_TURN_SD_RAD`) towards a random direction and scaled by a
+    factor in `TIP_SCALE`, never beyond the finger's bone length."""
     kp = np.array(kp_wrist, dtype=np.float64)
     vec = kp[:, human.TIP_IDS] - kp[:, human.ROOT_IDS]  # (N, 5, 3)
     axis = np.cross(vec, rng.normal(size=vec.shape))  # normal to the vector, any direction

@@ -65,12 +65,16 @@ def tcp0_from_landmarks(
         return lifted
     if lifted is None:
         return pnp
-    T_wrist_tcp = human.T_WRIST_TCP
+    T_tcp_wrist = np.linalg.inv(human.T_WRIST_TCP)
     palm = kp[PALM_IDS]
-    gap = apply(pnp @ np.linalg.inv(T_wrist_tcp), palm) - apply(
-        lifted @ np.linalg.inv(T_wrist_tcp), palm
-    )
+    gap = apply(pnp @ T_tcp_wrist, palm) - apply(lifted @ T_tcp_wrist, palm)
     return pnp if np.linalg.norm(gap, axis=1).max() <= PNP_AGREE_M else lifted
+
+
+def _depth_at(px: np.ndarray, depth0_m: np.ndarray) -> np.ndarray:
+    """(N,) the depth map (m, 0 = invalid) at the nearest pixels of `px` (N, 2), clipped to it."""
+    ij = np.clip(np.rint(px).astype(int), 0, [depth0_m.shape[1] - 1, depth0_m.shape[0] - 1])
+    return depth0_m[ij[:, 1], ij[:, 0]].astype(np.float64)
 
 
 def _tcp0_lifted(
@@ -83,8 +87,7 @@ def _tcp0_lifted(
     stays: the MCPs alone lie nearly on a line). The palm's normal is then that of its whole
     surface in the depth (`_palm_normal`; five landmarks leave its roll about the fingers to a
     few millimetres of depth across the knuckles), turned about the fitted palm's centre."""
-    ij = np.clip(np.rint(px).astype(int), 0, [depth0_m.shape[1] - 1, depth0_m.shape[0] - 1])
-    z = depth0_m[ij[:, 1], ij[:, 0]].astype(np.float64)
+    z = _depth_at(px, depth0_m)
     palm = PALM_IDS[z[PALM_IDS] > 0]
     if palm.size < 3 or palm[0] != 0:
         return None
@@ -138,10 +141,10 @@ def _tcp0_pnp(
     camera: PinholeCamera,
 ) -> np.ndarray:
     """Frame-0 palm TCP (4x4, base) by PnP of the 21 keypoints (wrist frame, m) against their
-    pixels (SQPnP on all, then Levenberg-Marquardt on `PNP_REFINE_IDS`), its range corrected by the depth of the
-    keypoints the depth map confirms (within 3 cm of the PnP solution, and of those the ones that
-    see farthest: an occluded keypoint sees a finger in front of it), scaled along the wrist's
-    viewing ray so that the projection is kept."""
+    pixels (SQPnP on all, then Levenberg-Marquardt on `PNP_REFINE_IDS`), its range corrected by
+    the depth of the keypoints the depth map confirms (within 3 cm of the PnP solution, and of
+    those the ones that see farthest: an occluded keypoint sees a finger in front of it), scaled
+    along the wrist's viewing ray so that the projection is kept."""
     obj = np.ascontiguousarray(keypoints_wrist_m, dtype=np.float64).reshape(21, 1, 3)
     img = np.ascontiguousarray(image_px, dtype=np.float64).reshape(21, 1, 2)
     K = np.asarray(camera.K, dtype=np.float64)
@@ -158,9 +161,8 @@ def _tcp0_pnp(
     T_cam_wrist[:3, :3] = cv2.Rodrigues(rvec)[0]
     T_cam_wrist[:3, 3] = tvec.ravel()
     z_pnp = (keypoints_wrist_m @ T_cam_wrist[:3, :3].T + T_cam_wrist[:3, 3])[:, 2]
-    ij = np.clip(np.rint(image_px).astype(int), 0, [depth0_m.shape[1] - 1, depth0_m.shape[0] - 1])
-    z = depth0_m[ij[:, 1], ij[:, 0]] + SURFACE_TO_JOINT_M
-    valid = depth0_m[ij[:, 1], ij[:, 0]] > 0
+    d = _depth_at(image_px, depth0_m)
+    z, valid = d + SURFACE_TO_JOINT_M, d > 0
     if valid.sum() < 3:
         raise ToolNotVisibleError("frame 0: hand landmarks without valid depth")
     r = (z - z_pnp)[valid]

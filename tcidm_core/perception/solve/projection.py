@@ -54,9 +54,9 @@ def _round_outline(gtype: int, size: tuple[float, float, float], n: int = 48) ->
     return np.vstack([(ring * np.cos(b) + [0, 0, np.sin(b)]) * radii for b in lat])
 
 
-_MESHES: weakref.WeakKeyDictionary[mujoco.MjModel, dict[int, tuple[np.ndarray, ...]]] = (
-    weakref.WeakKeyDictionary()
-)
+_MESHES: weakref.WeakKeyDictionary[
+    mujoco.MjModel, dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]]
+] = weakref.WeakKeyDictionary()
 
 
 def _mesh(model: mujoco.MjModel, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -71,8 +71,7 @@ def _mesh(model: mujoco.MjModel, k: int) -> tuple[np.ndarray, np.ndarray, np.nda
         tri = verts[faces]
         normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
         meshes[k] = (verts, faces, normals)
-    verts, faces, normals = meshes[k]
-    return verts, faces, normals
+    return meshes[k]
 
 
 def draw_geoms(
