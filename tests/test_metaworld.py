@@ -83,6 +83,14 @@ def test_bundle_from_meta_world_loads_and_its_camera_is_right(robot, tmp_path) -
     bundle = load_bundle(tmp_path / "b")
     assert bundle.n_frames == 5 and bundle.embodiment == "sawyer_metaworld"
     assert bundle.relative_depth is not None and bundle.relative_depth.shape[0] == 5
+    # The relative depth is the perception bench's stand-in (affine depth, 1 % drifting
+    # correlated error): affine in the metric depth only up to errors of about that size.
+    truth = np.load(tmp_path / "b" / "ground_truth.npz")
+    d0, rel0 = bundle.depth0_m, bundle.relative_depth[0]
+    ok = (d0 > 0) & (rel0 > 0)
+    resid = (rel0[ok] - truth["rel_shift"][0]) / truth["rel_scale"][0] / d0[ok] - 1.0
+    assert bundle.relative_kind == "depth"
+    assert 0.005 < float(np.median(np.abs(resid))) < 0.05
     # K, T_base_camera and the half turn: rays cast through the bundle's camera into the same
     # scene hit where the flipped depth render says (visible geom groups 0-2).
     from tcidm_core.metaworld.env import make_env

@@ -37,6 +37,12 @@ def test_episode_specs_reject_unknown_cameras_and_methods(tmp_path: Path) -> Non
         episode_specs(["reach-v3"], [0], ["corner"], "f0", tmp_path, ("expert", "magic"))
     with pytest.raises(ConfigError, match="--depth"):
         episode_specs(["reach-v3"], [0], ["corner"], "full", tmp_path)
+    rel = episode_specs(["reach-v3"], [0], ["corner"], "rel", tmp_path)
+    assert rel[0].depth_model == "affine_depth_1pct" and rel[0].out_dir.endswith(
+        "affine_depth_1pct"
+    )
+    with pytest.raises(ConfigError, match="affine_disparity_2pct"):
+        episode_specs(["reach-v3"], [0], ["corner"], "rel", tmp_path, depth_model="flicker")
 
 
 def test_set_overrides_reach_the_sawyer_and_a_bad_one_fails_before_any_episode(

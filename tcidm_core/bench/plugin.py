@@ -130,6 +130,7 @@ def metaworld(registry: Registry, args: argparse.Namespace) -> str:
         Path(args.out or "tcidm_out/bench_metaworld"),
         args.address,
         tuple(args.set or ()),
+        args.depth_model,
     )
 
 

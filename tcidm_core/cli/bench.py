@@ -88,6 +88,12 @@ def add_parsers(sub: Any) -> None:
     p.add_argument("--cameras", default="corner", help="metaworld: comma-separated cameras")
     p.add_argument("--depth", default="f0", choices=["f0", "rel"], help="metaworld: bundle depth")
     p.add_argument(
+        "--depth-model",
+        default="affine_depth_1pct",
+        help="metaworld, --depth rel: the video-depth stand-in (default affine_depth_1pct; "
+        "affine_disparity_2pct, or the older flicker_0.5pct)",
+    )
+    p.add_argument(
         "--methods",
         default="expert,oracle,tcidm,paper",
         help="metaworld: which of expert, oracle, tcidm, paper, franka_oracle (the oracle on the Franka + 2F-85, Sawyer removed), franka_tcidm (oracle alone films nothing)",

@@ -34,10 +34,17 @@ from tcidm_core.embodiment import Embodiment
 from tcidm_core.errors import ConfigError
 from tcidm_core.geometry import rotation_angle_rad
 from tcidm_core.metaworld.env import CAMERAS
-from tcidm_core.metaworld.film import DEPTH_MODES, FilmOptions, T_hand_tcp, film_expert
+from tcidm_core.metaworld.film import (
+    DEFAULT_DEPTH_MODEL,
+    DEPTH_MODES,
+    FilmOptions,
+    T_hand_tcp,
+    film_expert,
+)
 from tcidm_core.metaworld.replay import replay_plan
 from tcidm_core.metaworld.report import METHODS, VIDEO_METHODS, format_table, plot
 from tcidm_core.metaworld.tasks import difficulty, parse_tasks
+from tcidm_core.render.depth_conditions import DEPTH_CONDITIONS
 
 EMBODIMENT = "sawyer_metaworld"
 CROSS_EMBODIMENT = "franka_2f85"
@@ -57,6 +64,8 @@ class EpisodeSpec:
     height: int = 480
     overrides: tuple[str, ...] = ()
     """`--set KEY=VALUE` overrides of the Sawyer plugin's config (not of the Franka's)."""
+    depth_model: str = DEFAULT_DEPTH_MODEL
+    """The relative-depth stand-in of `depth` "rel" (a name of `DEPTH_CONDITIONS`)."""
 
 
 @lru_cache(maxsize=4)
@@ -99,7 +108,12 @@ def _episode(spec: EpisodeSpec) -> dict[str, Any]:
     out = Path(spec.out_dir)
     video = any(m in (*VIDEO_METHODS, "franka_tcidm") for m in spec.methods)
     options = FilmOptions(
-        camera=spec.camera, width=spec.width, height=spec.height, depth=spec.depth, video=video
+        camera=spec.camera,
+        width=spec.width,
+        height=spec.height,
+        depth=spec.depth,
+        video=video,
+        depth_model=spec.depth_model,
     )
     expert = film_expert(robot, spec.task, spec.seed, out / "bundle", options)
     row: dict[str, Any] = {"expert": expert.success, "expert_step": expert.success_step}
@@ -195,12 +209,16 @@ def episode_specs(
     out: Path,
     methods: tuple[str, ...] = METHODS,
     overrides: tuple[str, ...] = (),
+    depth_model: str = DEFAULT_DEPTH_MODEL,
 ) -> list[EpisodeSpec]:
     for cam in cameras:
         if cam not in CAMERAS:
             raise ConfigError(f"--cameras: unknown camera {cam!r}; valid: {list(CAMERAS)}")
     if depth not in DEPTH_MODES:
         raise ConfigError(f"--depth {depth!r}; valid: {list(DEPTH_MODES)}")
+    if depth_model not in DEPTH_CONDITIONS:
+        raise ConfigError(f"--depth-model {depth_model!r}; valid: {list(DEPTH_CONDITIONS)}")
+    label = depth if depth == "f0" else f"{depth}_{depth_model}"
     unknown = sorted(set(methods) - set(METHODS))
     if unknown:
         raise ConfigError(f"--methods: unknown {unknown}; valid: {list(METHODS)}")
@@ -210,9 +228,10 @@ def episode_specs(
             seed,
             cam,
             depth,
-            str(out / f"{task}_s{seed}_{cam}_{depth}"),
+            str(out / f"{task}_s{seed}_{cam}_{label}"),
             methods,
             overrides=tuple(overrides),
+            depth_model=depth_model,
         )
         for task in tasks
         for seed in seeds
@@ -269,6 +288,7 @@ def run(
     out: Path,
     address: str | None = None,
     overrides: tuple[str, ...] = (),
+    depth_model: str = DEFAULT_DEPTH_MODEL,
 ) -> str:
     """The benchmark: episodes, then `results.json`, `table.md` and `success.png` in `out`;
     `overrides`: `KEY=VALUE` settings of the Sawyer plugin (`--set`)."""
@@ -283,6 +303,7 @@ def run(
         out / "episodes",
         method_list,
         overrides,
+        depth_model,
     )
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
@@ -290,7 +311,9 @@ def run(
     wall = time.perf_counter() - start
     (out / "results.json").write_text(json.dumps(rows, indent=2, default=str) + "\n")
     header = (
-        f"Meta-World bench: tasks {tasks}, seeds {seeds}, cameras {cameras}, depth {depth}, "
+        f"Meta-World bench: tasks {tasks}, seeds {seeds}, cameras {cameras}, depth {depth}"
+        + (f" ({depth_model})" if depth == "rel" else "")
+        + ", "
         + (f"--set {' '.join(overrides)}, " if overrides else "")
         + f"{len(specs)} episodes in {wall:.0f} s "
         f"({address or (f'{workers} Ray worker(s)' if workers > 1 else 'serial')})\n"

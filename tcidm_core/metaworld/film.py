@@ -3,7 +3,9 @@
 The video runs at 80 / `every` fps (a frame every `every` control steps, 26.7 fps for 3), from
 the reset to `tail_steps` control steps after the first success (or the episode's end). The
 bundle (`tcidm_core.bundle_writer`) follows the README's contract: `video.mp4`, `depth0.npy` (z-depth, m), with
-`depth="rel"` also `depth/*.npy` (relative depth, `RelativeDepth`), and `meta.json` (camera K and
+`depth="rel"` also `depth/*.npy` (relative depth from the video-depth stand-in of the perception
+bench, `render.relative_depth`, the preset `depth_model` of `DEPTH_CONDITIONS`: affine depth with
+1 % drifting correlated error by default), and `meta.json` (camera K and
 `T_base_camera`, `q0`, `joint_names`, `T_base_tcp0`, `effector0`); what really happened goes to
 `ground_truth.npz` (`GroundTruth`, never read by perception) with the Meta-World facts in its
 `scene`: task, seed, camera, the expert's success and the control step of each frame.
@@ -23,7 +25,6 @@ from tcidm_core.embodiment import Embodiment
 from tcidm_core.errors import ConfigError
 from tcidm_core.metaworld.env import (
     CONTROL_HZ,
-    FAR_M,
     EnvCamera,
     arm_q,
     expert_policy,
@@ -31,11 +32,14 @@ from tcidm_core.metaworld.env import (
     tcp_pose,
 )
 from tcidm_core.outdir import staged_output
+from tcidm_core.render.depth_conditions import DEPTH_CONDITIONS, depth_condition
 from tcidm_core.render.ground_truth import FILENAME as GT_FILENAME
 from tcidm_core.render.ground_truth import GroundTruth
 from tcidm_core.render.relative_depth import RelativeDepth
 
 DEPTH_MODES = ("f0", "rel")
+DEFAULT_DEPTH_MODEL = "affine_depth_1pct"
+"""The relative depth of `--depth rel`: the perception bench's affine-depth condition."""
 ROBOT_ROOTS = ("base", "mocap")
 """Meta-World's Sawyer: its arm on the pedestal and its mocap body."""
 MOVED_M = 0.005
@@ -50,7 +54,8 @@ HAND_BODY = "hand"
 class FilmOptions:
     """What to film: `camera` (one of `env.CAMERAS`), frame size (px), a frame every `every`
     control steps, `tail_steps` after the first success, at most `max_steps` control steps,
-    `depth` f0 (frame-0 metric depth only) or rel (also per-frame relative depth)."""
+    `depth` f0 (frame-0 metric depth only) or rel (also per-frame relative depth from the stand-in
+    `depth_model`, a name of `DEPTH_CONDITIONS`)."""
 
     camera: str = "corner"
     width: int = 480
@@ -61,14 +66,15 @@ class FilmOptions:
     depth: str = "f0"
     video: bool = True
     """False: run and record the expert without rendering (ground truth only, no bundle)."""
-    flicker: float = 0.005
-    drift: float = 0.03
-    blur_px: float = 1.5
-    noise: float = 0.002
+    depth_model: str = DEFAULT_DEPTH_MODEL
 
     def __post_init__(self) -> None:
         if self.depth not in DEPTH_MODES:
             raise ConfigError(f"--depth {self.depth!r}; valid: {list(DEPTH_MODES)}")
+        if self.depth_model not in DEPTH_CONDITIONS:
+            raise ConfigError(
+                f"--depth-model {self.depth_model!r}; valid: {list(DEPTH_CONDITIONS)}"
+            )
         if self.every < 1 or self.max_steps < 1:
             raise ConfigError(f"every = {self.every}, max_steps = {self.max_steps}: need >= 1")
 
@@ -189,6 +195,7 @@ def film_expert(
             q0=truth.q[0],
             T_base_tcp0=truth.T_base_tcp[0],
             effector0={"aperture": float(truth.aperture[0])},
+            relative_kind=rel.kind if rel else None,
         )
         relative = None if rel is None else (rel.frame(k, d) for k, d in enumerate(depths))
         write_bundle(
@@ -228,6 +235,4 @@ def _relative(options: FilmOptions, n: int, seed: int) -> RelativeDepth | None:
     if options.depth != "rel":
         return None
     rng = np.random.default_rng([seed, 19])
-    return RelativeDepth.sample(
-        rng, n, options.flicker, options.drift, options.blur_px, options.noise, FAR_M
-    )
+    return RelativeDepth.draw(rng, n, depth_condition(options.depth_model))
