@@ -241,3 +241,22 @@ def test_arm_depth_fit_recovers_a_hidden_tools_approach_axis(franka: Embodiment)
     assert dp0[0] > 3.5
     assert dp[0] < 0.5 and dr[0] < 1.5, (dp[0], dr[0])
     assert fit.support > 0.8, fit.support
+
+
+def test_lines_find_a_clean_contour_where_the_model_draws_it(franka: Embodiment) -> None:
+    """At the true pose of a clean render the lines read the contour on the model's outline:
+    the colour model learns from the pixels whose centre the model covers. Learnt from every
+    pixel the model touches (half a pixel outside on average), the mean offsets were +1.40,
+    +0.69 and +0.44 px at the 4, 2 and 1 px steps; now +0.19, +0.09 and +0.05."""
+    from tcidm_core.perception.solve.arm_fit import ArmJointFit
+
+    camera, models, _, q_true, _, rgb = _home_scene(franka)
+    depth0 = np.full((480, 640), 3.0, np.float32)
+    fit = ArmJointFit(franka, "gripper", models, camera, q_true, 2, rgb, depth0)
+    frame = fit.frame(rgb)
+    for step, bound in zip((4.0, 2.0, 1.0), (0.3, 0.15, 0.1), strict=True):
+        fit.arm.set(fit.q, 2)
+        lines = fit.line_reader.lines(frame, step)
+        assert lines is not None and lines.weight.size > 500
+        mean = float(np.sum(lines.weight * lines.offset) / lines.weight.sum())
+        assert abs(mean) < bound, (step, mean)

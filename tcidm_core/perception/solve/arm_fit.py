@@ -32,7 +32,7 @@ from tcidm_core.perception.solve.depth_term import DepthMeasurement, DepthSample
 from tcidm_core.perception.solve.depth_term import normal_equations as depth_normal_equations
 from tcidm_core.perception.solve.depth_term import sample_pixels as sample_depth_pixels
 from tcidm_core.perception.solve.local_colours import LocalColours
-from tcidm_core.perception.solve.projection import pixel_jacobian
+from tcidm_core.perception.solve.projection import SUPERSAMPLE, pixel_jacobian
 from tcidm_core.perception.solve.tool_model import ToolModel
 
 
@@ -131,8 +131,23 @@ class ArmJointFit:
         return [max(0.5, s * self.scale) for s in self.options.lines.steps_px]
 
     def _full_mask(self) -> np.ndarray:
+        """The posed model's pixels (H, W bool): those whose centre it covers, drawn with
+        `SUPERSAMPLE` sub-pixels per pixel. The colour models learn from this mask; one drawn
+        at pixel resolution takes every pixel the model touches, half a pixel outside its
+        outline on average, and put the background's colours there into the robot's
+        histogram: the lines read the contour 0.4-1.4 px outside it on a clean render (0.05-0.2
+        px from this mask), more than the frame-0 bias (`bias_px`) removed in later frames."""
         cam = self.camera
-        return self.arm.mask(cam, (0, 0, cam.width, cam.height)) > 0
+        full = np.zeros((cam.height, cam.width), bool)
+        box = self.arm.box(cam, 2.0)
+        if box is None:
+            return full
+        x0, y0, x1, y1 = box
+        n = SUPERSAMPLE**2
+        fine = cv2.multiply(self.arm.mask(cam, box, SUPERSAMPLE), n)
+        cover = cv2.resize(fine, (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA)
+        full[y0:y1, x0:x1] = cover > n // 2
+        return full
 
     def frame(self, rgb: np.ndarray) -> ArmFrame:
         """This frame's colours read about the model as posed now (its surroundings are blended
